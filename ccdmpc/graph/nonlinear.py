@@ -1,0 +1,117 @@
+"""Nonlinear edge parameters and capacitances with analytic derivatives.
+
+A :class:`Nonlinear` is a scalar function of a few named quantities together with its
+gradient. Argument names are resolved when a system is composed:
+
+``"self"``
+    the vertex's own state (type-3 capacitances only);
+``"tail"``, ``"head"``
+    the states at the edge's tail and head *after* composition;
+``"vertex:N"``
+    internal vertex N of the component that declares the edge;
+``"external:N"``
+    external vertex N of that component (after composition: whatever it was merged with);
+``"input:SLOT"``
+    the system input bound to the component's input slot ``SLOT``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+_PREFIXES = ("vertex:", "external:", "input:")
+
+
+@dataclass(frozen=True)
+class Nonlinear:
+    """A scalar nonlinear parameter ``alpha(args)`` with its analytic gradient.
+
+    Parameters
+    ----------
+    name : str
+        Human-readable name, e.g. ``"76 * open_circuit_voltage(soc)"``.
+    function : callable
+        ``function(*args) -> float``.
+    gradient : callable
+        ``gradient(*args) -> sequence of float``, one partial derivative per argument.
+    arguments : tuple of str
+        Names of the arguments, see the module docstring.
+    """
+
+    name: str
+    function: Callable[..., float]
+    gradient: Callable[..., tuple[float, ...]]
+    arguments: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        from ccdmpc.graph.errors import ModelDeclarationError
+
+        if not self.arguments:
+            raise ModelDeclarationError(f"nonlinear parameter {self.name!r} takes no argument")
+        for arg in self.arguments:
+            if arg in ("self", "tail", "head"):
+                continue
+            if not arg.startswith(_PREFIXES) or not arg.split(":", 1)[1]:
+                raise ModelDeclarationError(
+                    f"nonlinear parameter {self.name!r}: argument {arg!r} is not 'self', "
+                    "'tail', 'head', 'vertex:N', 'external:N' or 'input:SLOT'"
+                )
+
+    def value_and_gradient(self, *args: float) -> tuple[float, np.ndarray]:
+        """Evaluate the parameter and its gradient at ``args``."""
+        value = float(self.function(*args))
+        grad = np.asarray(self.gradient(*args), dtype=float).reshape(-1)
+        return value, grad
+
+
+def offset_sigmoid(x: float) -> float:
+    """``f_sig(x) = 2 / (1 + exp(-x)) - 1`` (supplement Eq. 2), a smooth sign, = tanh(x/2)."""
+    return float(np.tanh(0.5 * x))
+
+
+def offset_sigmoid_derivative(x: float) -> float:
+    """Derivative of :func:`offset_sigmoid`."""
+    t = np.tanh(0.5 * x)
+    return float(0.5 * (1.0 - t * t))
+
+
+def linear(name: str, slope: float, argument: str, offset: float = 0.0) -> Nonlinear:
+    """``offset + slope * argument`` as a :class:`Nonlinear` (helper for simple cases)."""
+    return Nonlinear(
+        name=name,
+        function=lambda x: offset + slope * x,
+        gradient=lambda x: (slope,),
+        arguments=(argument,),
+    )
+
+
+class PiecewiseLinearTable:
+    """A 1-D table interpolated linearly, clamped at its ends, with its derivative.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Breakpoints (strictly increasing) and values.
+    """
+
+    def __init__(self, x, y) -> None:
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        if self.x.ndim != 1 or self.x.shape != self.y.shape or self.x.size < 2:
+            raise ValueError("table needs two 1-D arrays of equal length >= 2")
+        if np.any(np.diff(self.x) <= 0):
+            raise ValueError("table breakpoints must be strictly increasing")
+        self._slopes = np.diff(self.y) / np.diff(self.x)
+
+    def __call__(self, x: float) -> float:
+        return float(np.interp(x, self.x, self.y))
+
+    def derivative(self, x: float) -> float:
+        """Slope of the segment containing ``x`` (zero outside the table)."""
+        if x < self.x[0] or x > self.x[-1]:
+            return 0.0
+        i = int(np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, self._slopes.size - 1))
+        return float(self._slopes[i])

@@ -1,0 +1,327 @@
+"""A frozen, numeric graph-based model ``Psi_c C(x) dx/dt = -M Psi y`` (Eqs. 2-3).
+
+States ``x`` are the composed system's internal vertices; ``x_s`` are its sinks; ``z = [x,
+x_s]``. Rows of type-2 vertices are divided by their own state (so ``c dx/dt = f``), which
+makes the algebraic (zero-capacitance) rows linear in the algebraic states for the usual
+effort-times-flow edges; those are solved by Newton's method with the analytic Jacobian
+(one step when they are linear) at every evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from ccdmpc.graph.composed import ComposedGraph
+from ccdmpc.graph.errors import ModelDeclarationError
+from ccdmpc.graph.nonlinear import Nonlinear
+from ccdmpc.model.flows import (
+    DIVISIBLE_BY_HEAD,
+    DIVISIBLE_BY_TAIL,
+    FULL,
+    PER_HEAD,
+    PER_TAIL,
+    FlowKernel,
+)
+
+
+class AlgebraicSolveError(RuntimeError):
+    """The algebraic states could not be solved (singular or non-converging Newton)."""
+
+
+@dataclass(frozen=True)
+class ModelEvaluation:
+    """Everything computed at one point ``(x, u, x_s)``.
+
+    Attributes
+    ----------
+    x : ndarray
+        Full state (algebraic states consistent when produced by ``consistent``).
+    residual : ndarray
+        ``f = -M Psi y`` per vertex (type-2 rows divided by their state), W.
+    capacitance : ndarray
+        ``Psi_c C(x)`` per vertex (0 for algebraic vertices).
+    flows : ndarray
+        Edge power flows ``Psi y``, W.
+    """
+
+    x: np.ndarray
+    residual: np.ndarray
+    capacitance: np.ndarray
+    flows: np.ndarray
+
+
+class GraphModel:
+    """Numeric model frozen from a :class:`ComposedGraph`.
+
+    Parameters
+    ----------
+    graph : ComposedGraph
+        The composed system.
+    design : mapping, optional
+        Design-variable values by name; missing ones take their nominal value.
+    """
+
+    def __init__(self, graph: ComposedGraph, design: Mapping[str, float] | None = None):
+        self.graph = graph
+        self.n_states = len(graph.vertices)
+        self.n_sinks = len(graph.sinks)
+        self.n_edges = len(graph.edges)
+        self.n_inputs = len(graph.inputs)
+        self.state_names = tuple(v.label for v in graph.vertices)
+        self.state_units = tuple(v.unit for v in graph.vertices)
+        self.sink_names = tuple(s.label for s in graph.sinks)
+        self.input_names = tuple(s.name for s in graph.inputs)
+        self.edge_names = tuple(e.label for e in graph.edges)
+        self.vertex_types = np.array([v.type for v in graph.vertices], dtype=int)
+        self.algebraic = np.array([v.is_algebraic for v in graph.vertices], dtype=bool)
+        self.algebraic_index = np.flatnonzero(self.algebraic)
+        self.dynamic_index = np.flatnonzero(~self.algebraic)
+        self.initial_state = np.array([v.initial for v in graph.vertices], dtype=float)
+        self._build_capacitances()
+        self._build_edges()
+        self._build_contributions()
+        self.design_names = tuple(d.name for d in graph.design_variables)
+        self.input_lower = np.array([s.lower for s in graph.inputs])
+        self.input_upper = np.array([s.upper for s in graph.inputs])
+        self.input_nominal = np.array([s.nominal for s in graph.inputs])
+        self._x_alg_guess = np.zeros(self.algebraic_index.size)
+        self.set_design(design or {})
+
+    # -- structure ------------------------------------------------------------------
+    def _build_capacitances(self) -> None:
+        c = np.zeros(self.n_states)
+        self._nonlinear_caps: list[tuple[int, Nonlinear]] = []
+        for i, v in enumerate(self.graph.vertices):
+            if isinstance(v.capacitance, Nonlinear):
+                self._nonlinear_caps.append((i, v.capacitance))
+            else:
+                c[i] = float(v.capacitance)
+        self._c_base = c
+
+    def _build_edges(self) -> None:
+        edges = self.graph.edges
+        self.edge_types = np.array([e.type for e in edges], dtype=int)
+        self.edge_tail = np.array([e.tail for e in edges], dtype=int)
+        self.edge_head = np.array([e.head for e in edges], dtype=int)
+        self.edge_input = np.array([e.input for e in edges], dtype=int)
+        self._has_input = self.edge_input >= 0
+        self._input_safe = np.where(self._has_input, self.edge_input, 0)
+        self._alpha_base = np.array(
+            [np.nan if isinstance(e.alpha, Nonlinear) else float(e.alpha) for e in edges]
+        )
+        self._nonlinear_edges = []
+        for j, e in enumerate(edges):
+            if isinstance(e.alpha, Nonlinear):
+                kinds = np.array([k == "input" for k, _ in e.alpha_arguments], dtype=bool)
+                idx = np.array([i for _, i in e.alpha_arguments], dtype=int)
+                self._nonlinear_edges.append((j, e.alpha, kinds, idx))
+        self._kernel = FlowKernel(self.edge_types)
+
+    def _build_contributions(self) -> None:
+        rows, cols, modes, signs = [], [], [], []
+        for j, e in enumerate(self.graph.edges):
+            for vertex, sign, mode, allowed in (
+                (e.tail, -1.0, PER_TAIL, DIVISIBLE_BY_TAIL),
+                (e.head, 1.0, PER_HEAD, DIVISIBLE_BY_HEAD),
+            ):
+                if vertex >= self.n_states:
+                    continue
+                if self.vertex_types[vertex] == 2:
+                    if e.type not in allowed:
+                        raise ModelDeclarationError(
+                            f"{self.graph.name}: vertex {self.state_names[vertex]} is type 2 "
+                            f"(C = c x) but edge {e.label} (type {e.type}) has no factor of its "
+                            "state to divide by"
+                        )
+                else:
+                    mode = FULL
+                rows.append(vertex)
+                cols.append(j)
+                modes.append(mode)
+                signs.append(sign)
+        self._c_rows = np.array(rows, dtype=int)
+        self._c_edges = np.array(cols, dtype=int)
+        self._c_modes = np.array(modes, dtype=int)
+        self._c_signs = np.array(signs)
+        self._c_nonlinear = {
+            j: np.flatnonzero(self._c_edges == j) for j, *_ in self._nonlinear_edges
+        }
+
+    # -- design -----------------------------------------------------------------------
+    def set_design(self, design: Mapping[str, float]) -> None:
+        """Set design-variable values (Eq. 3): recomputes ``Psi_c`` and ``Psi`` only."""
+        values = {d.name: d.nominal for d in self.graph.design_variables}
+        for name, value in design.items():
+            if name not in values:
+                raise KeyError(f"unknown design variable {name!r}; known: {list(values)}")
+            values[name] = float(value)
+        self.design = values
+        psi_c = np.ones(self.n_states)
+        psi = np.ones(self.n_edges)
+        for i, scalings in self.graph.capacitance_scalings.items():
+            for s in scalings:
+                psi_c[i] *= s.factor(values[s.factor.variable])
+        for j, scalings in self.graph.edge_scalings.items():
+            for s in scalings:
+                psi[j] *= s.factor(values[s.factor.variable])
+        self.psi_c = psi_c
+        self.psi = psi
+
+    # -- sinks ------------------------------------------------------------------------
+    def sink_values(self, t: float) -> np.ndarray:
+        """External-state vector ``x_s(t)``."""
+        out = np.empty(self.n_sinks)
+        for k, s in enumerate(self.graph.sinks):
+            out[k] = s.value(t) if callable(s.value) else s.value
+        return out
+
+    # -- evaluation -------------------------------------------------------------------
+    def _alphas(self, z: np.ndarray, u: np.ndarray):
+        alpha = self._alpha_base.copy()
+        grads = []
+        for j, param, is_input, idx in self._nonlinear_edges:
+            args = np.array([u[i] if inp else z[i] for inp, i in zip(is_input, idx, strict=True)])
+            value, grad = param.value_and_gradient(*args)
+            alpha[j] = value
+            grads.append(grad)
+        return alpha, grads
+
+    def _edge_inputs(self, u: np.ndarray) -> np.ndarray:
+        if self.n_inputs == 0:
+            return np.zeros(self.n_edges)
+        return np.where(self._has_input, u[self._input_safe], 0.0)
+
+    def capacitances(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``Psi_c C(x)`` and its derivative with respect to each vertex's own state."""
+        c = self._c_base.copy()
+        dc = np.zeros(self.n_states)
+        for i, param in self._nonlinear_caps:
+            value, grad = param.value_and_gradient(x[i])
+            c[i], dc[i] = value, grad[0]
+        return c * self.psi_c, dc * self.psi_c
+
+    def edge_flows(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        """Power flows ``Psi y`` of every edge, W."""
+        z = np.concatenate([x, xs])
+        alpha, _ = self._alphas(z, u)
+        uu = self._edge_inputs(u)
+        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
+        return alpha * self.psi * P[FULL]
+
+    def residual(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        """``f(x, u, x_s) = -M Psi y`` per vertex (type-2 rows divided by their state)."""
+        return self._evaluate(x, u, xs, jacobian=False)[0]
+
+    def residual_and_jacobian(self, x, u, xs):
+        """``f`` and its sparse Jacobians ``df/dx``, ``df/du``, ``df/dx_s`` (CSR)."""
+        f, (rows, cols, vals) = self._evaluate(x, u, xs, jacobian=True)
+        n_z = self.n_states + self.n_sinks
+        n_col = n_z + self.n_inputs
+        jac = sp.csr_matrix((vals, (rows, cols)), shape=(self.n_states, n_col))
+        return f, jac[:, : self.n_states], jac[:, n_z:], jac[:, self.n_states : n_z]
+
+    def _evaluate(self, x, u, xs, jacobian: bool):
+        z = np.concatenate([x, xs])
+        u = np.asarray(u, dtype=float)
+        alpha, grads = self._alphas(z, u)
+        a = alpha * self.psi
+        uu = self._edge_inputs(u)
+        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
+        e, m = self._c_edges, self._c_modes
+        w = self._c_signs * a[e]
+        f = np.bincount(self._c_rows, weights=w * P[m, e], minlength=self.n_states)
+        if not jacobian:
+            return f, None
+        n_z = self.n_states + self.n_sinks
+        rows = [self._c_rows, self._c_rows]
+        cols = [self.edge_tail[e], self.edge_head[e]]
+        vals = [w * dT[m, e], w * dH[m, e]]
+        has_u = self._has_input[e]
+        rows.append(self._c_rows[has_u])
+        cols.append(n_z + self.edge_input[e][has_u])
+        vals.append((w * dU[m, e])[has_u])
+        for (j, _param, is_input, idx), grad in zip(self._nonlinear_edges, grads, strict=True):
+            contrib = self._c_nonlinear[j]
+            base = self._c_signs[contrib] * self.psi[j] * P[m[contrib], j]
+            for k in range(idx.size):
+                col = n_z + idx[k] if is_input[k] else idx[k]
+                rows.append(self._c_rows[contrib])
+                cols.append(np.full(contrib.size, col))
+                vals.append(base * grad[k])
+        return f, (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
+
+    # -- algebraic states ------------------------------------------------------------
+    def consistent(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *, tol: float = 1e-10,
+                   max_iter: int = 25) -> np.ndarray:
+        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0``.
+
+        Raises
+        ------
+        AlgebraicSolveError
+            If the algebraic Jacobian is singular or Newton does not converge.
+        """
+        x = np.array(x, dtype=float)
+        ia = self.algebraic_index
+        if ia.size == 0:
+            return x
+        for _ in range(max_iter):
+            f, jx, _, _ = self.residual_and_jacobian(x, u, xs)
+            jaa = jx[ia][:, ia].toarray()
+            try:
+                step = sla.solve(jaa, f[ia], check_finite=True)
+            except (sla.LinAlgError, ValueError) as exc:
+                raise AlgebraicSolveError(
+                    f"{self.graph.name}: algebraic Jacobian singular or non-finite ({exc})"
+                ) from exc
+            x[ia] -= step
+            if np.max(np.abs(step)) <= tol * (1.0 + np.max(np.abs(x[ia]))):
+                return x
+        raise AlgebraicSolveError(
+            f"{self.graph.name}: algebraic Newton did not converge in {max_iter} iterations"
+        )
+
+    def evaluate(self, x, u, xs) -> ModelEvaluation:
+        """Residual, capacitances and flows at ``(x, u, x_s)``."""
+        c, _ = self.capacitances(x)
+        return ModelEvaluation(
+            x=np.asarray(x, float), residual=self.residual(x, u, xs), capacitance=c,
+            flows=self.edge_flows(x, u, xs),
+        )
+
+    # -- dynamic right-hand side -----------------------------------------------------
+    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None):
+        """Assemble ``x`` from dynamic states and consistent algebraic states."""
+        x = np.zeros(self.n_states)
+        x[self.dynamic_index] = x_dynamic
+        x[self.algebraic_index] = self._x_alg_guess if guess is None else guess
+        x = self.consistent(x, u, xs)
+        self._x_alg_guess = x[self.algebraic_index]
+        return x
+
+    def dynamic_derivative(self, x_dynamic, u, xs) -> np.ndarray:
+        """``dx_d/dt`` with the algebraic states eliminated."""
+        x = self.full_state(x_dynamic, u, xs)
+        f = self.residual(x, u, xs)
+        c, _ = self.capacitances(x)
+        idx = self.dynamic_index
+        return f[idx] / c[idx]
+
+    def dynamic_jacobian(self, x_dynamic, u, xs) -> np.ndarray:
+        """Analytic ``d(dx_d/dt)/dx_d`` with the algebraic states eliminated (dense)."""
+        x = self.full_state(x_dynamic, u, xs)
+        f, jx, _, _ = self.residual_and_jacobian(x, u, xs)
+        c, dc = self.capacitances(x)
+        d, a = self.dynamic_index, self.algebraic_index
+        jx = jx.toarray()
+        jdd = jx[np.ix_(d, d)]
+        if a.size:
+            jdd = jdd - jx[np.ix_(d, a)] @ sla.solve(jx[np.ix_(a, a)], jx[np.ix_(a, d)])
+        xdot = f[d] / c[d]
+        jdd = jdd / c[d][:, None]
+        jdd[np.diag_indices_from(jdd)] -= xdot * dc[d] / c[d]
+        return jdd

@@ -1,0 +1,108 @@
+"""The nonlinear plant: dynamic states integrated with ``solve_ivp(method="BDF")``.
+
+Inputs are held constant over each call of :meth:`Plant.hold` (zero-order hold, as an MPC
+applies them); the algebraic states are solved inside every right-hand-side evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """Integrator settings for the plant.
+
+    Attributes
+    ----------
+    rtol : float
+        Relative tolerance of BDF.
+    atol : float
+        Absolute tolerance of BDF (in each state's own unit).
+    max_step_s : float
+        Largest step, s (``inf`` lets BDF choose).
+    """
+
+    rtol: float = 1e-6
+    atol: float = 1e-6
+    max_step_s: float = float("inf")
+
+
+@dataclass(frozen=True)
+class HoldResult:
+    """Outcome of integrating one hold period."""
+
+    success: bool
+    x: np.ndarray  # full state at the end (algebraic consistent)
+    message: str
+    n_rhs: int
+    n_jac: int
+
+
+class Plant:
+    """Integrates a :class:`GraphModel` between controller calls.
+
+    Parameters
+    ----------
+    model : GraphModel
+        The plant model (its design already set).
+    settings : PlantSettings, optional
+    """
+
+    def __init__(self, model: GraphModel, settings: PlantSettings | None = None) -> None:
+        self.model = model
+        self.settings = settings or PlantSettings()
+
+    def hold(self, t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> HoldResult:
+        """Integrate from ``t0`` to ``t1`` with the input ``u`` held; ``x`` is the full state."""
+        model = self.model
+        dyn = model.dynamic_index
+        u = np.asarray(u, dtype=float)
+
+        def rhs(t, xd):
+            return model.dynamic_derivative(xd, u, model.sink_values(t))
+
+        def jac(t, xd):
+            return model.dynamic_jacobian(xd, u, model.sink_values(t))
+
+        try:
+            sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method="BDF", jac=jac,
+                            rtol=self.settings.rtol, atol=self.settings.atol,
+                            max_step=self.settings.max_step_s)
+        except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            return HoldResult(False, np.asarray(x, float), f"{type(exc).__name__}: {exc}", 0, 0)
+        if not sol.success:
+            return HoldResult(False, np.asarray(x, float), sol.message, sol.nfev, sol.njev)
+        xd = sol.y[:, -1]
+        if not np.all(np.isfinite(xd)):
+            return HoldResult(False, np.asarray(x, float), "non-finite state", sol.nfev, sol.njev)
+        try:
+            full = model.full_state(xd, u, model.sink_values(t1))
+        except AlgebraicSolveError as exc:
+            return HoldResult(False, np.asarray(x, float), str(exc), sol.nfev, sol.njev)
+        return HoldResult(True, full, "ok", sol.nfev, sol.njev)
+
+    def simulate(self, t_eval: np.ndarray, x0: np.ndarray, inputs: np.ndarray):
+        """Open-loop run: ``inputs[k]`` held on ``[t_eval[k], t_eval[k+1])``.
+
+        Returns
+        -------
+        times, states, ok, message
+            ``states[k]`` is the full state at ``t_eval[k]``.
+        """
+        t_eval = np.asarray(t_eval, dtype=float)
+        u0 = np.asarray(inputs[0], float)
+        x = self.model.consistent(np.asarray(x0, float), u0, self.model.sink_values(t_eval[0]))
+        states = [x]
+        for k in range(t_eval.size - 1):
+            result = self.hold(t_eval[k], t_eval[k + 1], x, inputs[k])
+            if not result.success:
+                return t_eval[: k + 1], np.array(states), False, result.message
+            x = result.x
+            states.append(x)
+        return t_eval, np.array(states), True, "ok"

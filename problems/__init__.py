@@ -1,0 +1,1 @@
+"""Concrete systems declared as data through :mod:`ccdmpc.graph` (one package each)."""
