@@ -5,6 +5,9 @@ first-order expansion is ``C_p dx/dt = f_p + (f_x - diag(dx_p/dt) C'(x_p)) dx + 
 f_s dx_s``; the ``C'`` term matters only for type-3 vertices. Algebraic rows have
 ``C_p = 0`` and ``dx_p/dt = 0``. ``W_p`` collects the constant terms so that the model is
 affine in absolute (not deviation) variables, as Eq. (10) writes it.
+
+The sparse matrices share one fixed structural pattern per model (:class:`JacobianPattern`),
+so a parameterized QP can take their values without re-analysing the sparsity.
 """
 
 from __future__ import annotations
@@ -18,6 +21,42 @@ from ccdmpc.model.graph_model import GraphModel
 
 
 @dataclass(frozen=True)
+class JacobianPattern:
+    """Fixed sparsity of ``A_p`` (``rows_a, cols_a``), ``B_p`` and ``V_p`` for one model."""
+
+    rows_a: np.ndarray
+    cols_a: np.ndarray
+    rows_b: np.ndarray
+    cols_b: np.ndarray
+    rows_v: np.ndarray
+    cols_v: np.ndarray
+    select_a: np.ndarray
+    select_b: np.ndarray
+    select_v: np.ndarray
+    diagonal_a: np.ndarray  # position of entry (i, i) inside the A values, per state
+
+    @classmethod
+    def of(cls, model: GraphModel) -> JacobianPattern:
+        """The pattern of ``model`` (cached on the model)."""
+        cached = getattr(model, "_linear_pattern", None)
+        if cached is not None:
+            return cached
+        rows, cols = model.jacobian_pattern()
+        n, n_s = model.n_states, model.n_sinks
+        sel_a = np.flatnonzero(cols < n)
+        sel_v = np.flatnonzero((cols >= n) & (cols < n + n_s))
+        sel_b = np.flatnonzero(cols >= n + n_s)
+        rows_a, cols_a = rows[sel_a], cols[sel_a]
+        diag = np.full(n, -1)
+        on_diag = np.flatnonzero(rows_a == cols_a)
+        diag[rows_a[on_diag]] = on_diag
+        pattern = cls(rows_a, cols_a, rows[sel_b], cols[sel_b] - n - n_s, rows[sel_v],
+                      cols[sel_v] - n, sel_a, sel_b, sel_v, diag)
+        model._linear_pattern = pattern
+        return pattern
+
+
+@dataclass(frozen=True)
 class LinearModel:
     """The matrices of Eq. (10) at one operating point.
 
@@ -25,14 +64,13 @@ class LinearModel:
     ----------
     C : ndarray, shape (n_x,)
         Diagonal of ``C_p`` (zero on algebraic rows).
-    A : scipy.sparse.csr_matrix, shape (n_x, n_x)
-    B : scipy.sparse.csr_matrix, shape (n_x, n_u)
-    V : scipy.sparse.csr_matrix, shape (n_x, n_s)
+    A, B, V : scipy.sparse.csr_matrix
+        ``A_p`` (n_x, n_x), ``B_p`` (n_x, n_u), ``V_p`` (n_x, n_s).
     W : ndarray, shape (n_x,)
+    a_values, b_values, v_values : ndarray
+        The same matrices' values on :attr:`pattern`.
     x, u, xs : ndarray
         The operating point.
-    dynamic_index, algebraic_index : ndarray of int
-        Split of the states used by the MPC.
     """
 
     C: np.ndarray
@@ -40,6 +78,10 @@ class LinearModel:
     B: sp.csr_matrix
     V: sp.csr_matrix
     W: np.ndarray
+    a_values: np.ndarray
+    b_values: np.ndarray
+    v_values: np.ndarray
+    pattern: JacobianPattern
     x: np.ndarray
     u: np.ndarray
     xs: np.ndarray
@@ -60,18 +102,22 @@ def linearize(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
     xs = np.asarray(xs, dtype=float)
-    f, fx, fu, fs = model.residual_and_jacobian(x, u, xs)
+    pat = JacobianPattern.of(model)
+    f, values = model.residual_and_jacobian_values(x, u, xs)
     c, dc = model.capacitances(x)
     xdot = np.zeros_like(f)
     dyn = model.dynamic_index
     xdot[dyn] = f[dyn] / c[dyn]
-    correction = xdot * dc
-    A = fx.tocsr()
-    if np.any(correction):
-        A = (A - sp.diags(correction)).tocsr()
-    B = fu.tocsr()
-    V = fs.tocsr()
+    a_values = values[pat.select_a].copy()
+    a_values[pat.diagonal_a] -= xdot * dc
+    b_values = values[pat.select_b]
+    v_values = values[pat.select_v]
+    n, m, n_s = model.n_states, model.n_inputs, model.n_sinks
+    A = sp.csr_matrix((a_values, (pat.rows_a, pat.cols_a)), shape=(n, n))
+    B = sp.csr_matrix((b_values, (pat.rows_b, pat.cols_b)), shape=(n, m))
+    V = sp.csr_matrix((v_values, (pat.rows_v, pat.cols_v)), shape=(n, n_s))
     W = f - A @ x - B @ u - V @ xs
-    return LinearModel(C=c, A=A, B=B, V=V, W=W, x=x, u=u, xs=xs,
+    return LinearModel(C=c, A=A, B=B, V=V, W=W, a_values=a_values, b_values=b_values,
+                       v_values=v_values, pattern=pat, x=x, u=u, xs=xs,
                        dynamic_index=model.dynamic_index,
                        algebraic_index=model.algebraic_index)

@@ -29,49 +29,74 @@ class FlowKernel:
 
     def __init__(self, types: np.ndarray) -> None:
         self.types = np.asarray(types, dtype=int)
-        self.masks = {k: self.types == k for k in range(1, 9)}
+        self.index = {k: np.flatnonzero(self.types == k) for k in range(1, 9)}
+        self.present = [k for k in range(1, 9) if self.index[k].size]
+        n = self.types.size
+        # parts that do not depend on the state: computed once
+        self._P = np.zeros((3, n))
+        self._dT = np.zeros((3, n))
+        self._dH = np.zeros((3, n))
+        self._dU = np.zeros((3, n))
+        const = {
+            1: [(self._P, 1), (self._dT, 0)],
+            2: [(self._P, 2), (self._dH, 0)],
+            3: [(self._dH, 1), (self._dT, 2)],
+            4: [(self._dT, 1)],
+            5: [(self._dT, 0)],
+            7: [(self._dU, 1)],
+        }
+        for k, entries in const.items():
+            for arr, row in entries:
+                arr[row, self.index[k]] = 1.0
+        self._dH[0, self.index[5]] = -1.0
 
     def evaluate(self, t: np.ndarray, h: np.ndarray, u: np.ndarray):
         """Return ``P, dP/dt, dP/dh, dP/du``, each of shape ``(3, n_edges)``."""
-        n = self.types.size
-        P = np.zeros((3, n))
-        dT = np.zeros((3, n))
-        dH = np.zeros((3, n))
-        dU = np.zeros((3, n))
-        one = np.ones(n)
-        m = self.masks
-        # type 1: a t
-        k = m[1]
-        P[0, k], dT[0, k] = t[k], 1.0
-        P[1, k] = one[k]
-        # type 2: a h
-        k = m[2]
-        P[0, k], dH[0, k] = h[k], 1.0
-        P[2, k] = one[k]
-        # type 3: a t h
-        k = m[3]
-        P[0, k], dT[0, k], dH[0, k] = t[k] * h[k], h[k], t[k]
-        P[1, k], dH[1, k] = h[k], 1.0
-        P[2, k], dT[2, k] = t[k], 1.0
-        # type 4: a t^2
-        k = m[4]
-        P[0, k], dT[0, k] = t[k] ** 2, 2.0 * t[k]
-        P[1, k], dT[1, k] = t[k], 1.0
-        # type 5: a (t - h)
-        k = m[5]
-        P[0, k], dT[0, k], dH[0, k] = t[k] - h[k], 1.0, -1.0
-        # type 6: a t^3
-        k = m[6]
-        P[0, k], dT[0, k] = t[k] ** 3, 3.0 * t[k] ** 2
-        P[1, k], dT[1, k] = t[k] ** 2, 2.0 * t[k]
-        # type 7: a u t
-        k = m[7]
-        P[0, k], dT[0, k], dU[0, k] = u[k] * t[k], u[k], t[k]
-        P[1, k], dU[1, k] = u[k], 1.0
-        # type 8: a u t h
-        k = m[8]
-        P[0, k] = u[k] * t[k] * h[k]
-        dT[0, k], dH[0, k], dU[0, k] = u[k] * h[k], u[k] * t[k], t[k] * h[k]
-        P[1, k], dH[1, k], dU[1, k] = u[k] * h[k], u[k], h[k]
-        P[2, k], dT[2, k], dU[2, k] = u[k] * t[k], u[k], t[k]
+        P, dT, dH, dU = self._P.copy(), self._dT.copy(), self._dH.copy(), self._dU.copy()
+        ix = self.index
+        for k in self.present:
+            i = ix[k]
+            ti = t[i]
+            if k == 1:
+                P[0, i] = ti
+            elif k == 2:
+                P[0, i] = h[i]
+            elif k == 3:
+                hi = h[i]
+                P[0, i] = ti * hi
+                dT[0, i] = hi
+                dH[0, i] = ti
+                P[1, i] = hi
+                P[2, i] = ti
+            elif k == 4:
+                P[0, i] = ti * ti
+                dT[0, i] = 2.0 * ti
+                P[1, i] = ti
+            elif k == 5:
+                P[0, i] = ti - h[i]
+            elif k == 6:
+                t2 = ti * ti
+                P[0, i] = t2 * ti
+                dT[0, i] = 3.0 * t2
+                P[1, i] = t2
+                dT[1, i] = 2.0 * ti
+            elif k == 7:
+                ui = u[i]
+                P[0, i] = ui * ti
+                dT[0, i] = ui
+                dU[0, i] = ti
+                P[1, i] = ui
+            else:  # 8
+                ui, hi = u[i], h[i]
+                uh, ut = ui * hi, ui * ti
+                P[0, i] = uh * ti
+                dT[0, i] = uh
+                dH[0, i] = ut
+                dU[0, i] = ti * hi
+                P[1, i] = uh
+                dH[1, i] = ui
+                dU[1, i] = hi
+                P[2, i] = ut
+                dT[2, i] = ui
+                dU[2, i] = ti
         return P, dT, dH, dU

@@ -225,6 +225,33 @@ class GraphModel:
         jac = sp.csr_matrix((vals, (rows, cols)), shape=(self.n_states, n_col))
         return f, jac[:, : self.n_states], jac[:, n_z:], jac[:, self.n_states : n_z]
 
+    # -- fixed-pattern Jacobian (for parameterized QPs and fast linearization) ------
+    def _pattern(self):
+        if getattr(self, "_pattern_cache", None) is None:
+            x0 = np.ones(self.n_states)
+            _, (rows, cols, _) = self._evaluate(x0, np.ones(self.n_inputs), np.ones(self.n_sinks),
+                                                jacobian=True)
+            # every vertex's diagonal is in the pattern (type-3 correction, reductions)
+            rows = np.concatenate([rows, np.arange(self.n_states)])
+            cols = np.concatenate([cols, np.arange(self.n_states)])
+            n_col = self.n_states + self.n_sinks + self.n_inputs
+            linear = rows * n_col + cols
+            unique, inverse = np.unique(linear, return_inverse=True)
+            self._pattern_cache = (unique // n_col, unique % n_col, inverse, n_col)
+        return self._pattern_cache
+
+    def jacobian_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """Structural nonzeros ``(rows, cols)`` of ``[df/dx, df/dx_s, df/du]``."""
+        rows, cols, _, _ = self._pattern()
+        return rows, cols
+
+    def residual_and_jacobian_values(self, x, u, xs):
+        """``f`` and the Jacobian values on :meth:`jacobian_pattern` (duplicates summed)."""
+        rows, _, inverse, _ = self._pattern()
+        f, (_, _, vals) = self._evaluate(x, u, xs, jacobian=True)
+        vals = np.concatenate([vals, np.zeros(self.n_states)])
+        return f, np.bincount(inverse, weights=vals, minlength=rows.size)
+
     def _evaluate(self, x, u, xs, jacobian: bool):
         z = np.concatenate([x, xs])
         u = np.asarray(u, dtype=float)
@@ -256,9 +283,33 @@ class GraphModel:
         return f, (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
 
     # -- algebraic states ------------------------------------------------------------
-    def consistent(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *, tol: float = 1e-10,
-                   max_iter: int = 25) -> np.ndarray:
-        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0``.
+    def _algebraic_layout(self):
+        if getattr(self, "_alg_layout", None) is None:
+            rows, cols, _, _ = self._pattern()
+            pos = np.full(self.n_states, -1)
+            pos[self.algebraic_index] = np.arange(self.algebraic_index.size)
+            sel = np.flatnonzero((cols < self.n_states) & (pos[rows] >= 0)
+                                 & (pos[np.minimum(cols, self.n_states - 1)] >= 0))
+            self._alg_layout = (sel, pos[rows[sel]], pos[cols[sel]])
+        return self._alg_layout
+
+    def _residual_with_scale(self, x, u, xs) -> tuple[np.ndarray, np.ndarray]:
+        """Residual and, per row, the sum of the magnitudes of its terms."""
+        z = np.concatenate([x, xs])
+        alpha, _ = self._alphas(z, u)
+        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], self._edge_inputs(u))
+        e, m = self._c_edges, self._c_modes
+        terms = self._c_signs * alpha[e] * self.psi[e] * P[m, e]
+        f = np.bincount(self._c_rows, weights=terms, minlength=self.n_states)
+        return f, np.bincount(self._c_rows, weights=np.abs(terms), minlength=self.n_states)
+
+    def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
+                        tol: float = 1e-10, max_iter: int = 25) -> tuple[np.ndarray, np.ndarray]:
+        """Consistent ``x`` (algebraic states solved) and the residual ``f`` there.
+
+        Newton's method with the analytic algebraic Jacobian; one step when the algebraic
+        rows are linear in the algebraic states. Converged when every algebraic residual
+        is below ``tol`` times the sum of the magnitudes of the flows in its balance.
 
         Raises
         ------
@@ -266,12 +317,20 @@ class GraphModel:
             If the algebraic Jacobian is singular or Newton does not converge.
         """
         x = np.array(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        xs = np.asarray(xs, dtype=float)
         ia = self.algebraic_index
         if ia.size == 0:
-            return x
+            return x, self.residual(x, u, xs)
+        sel, r, c = self._algebraic_layout()
+        rows, _, inverse, _ = self._pattern()
+        n_a = ia.size
         for _ in range(max_iter):
-            f, jx, _, _ = self.residual_and_jacobian(x, u, xs)
-            jaa = jx[ia][:, ia].toarray()
+            f, (_, _, vals) = self._evaluate(x, u, xs, jacobian=True)
+            values = np.bincount(inverse, weights=np.concatenate([vals, np.zeros(self.n_states)]),
+                                 minlength=rows.size)
+            jaa = np.zeros((n_a, n_a))
+            jaa[r, c] = values[sel]
             try:
                 step = sla.solve(jaa, f[ia], check_finite=True)
             except (sla.LinAlgError, ValueError) as exc:
@@ -279,11 +338,19 @@ class GraphModel:
                     f"{self.graph.name}: algebraic Jacobian singular or non-finite ({exc})"
                 ) from exc
             x[ia] -= step
-            if np.max(np.abs(step)) <= tol * (1.0 + np.max(np.abs(x[ia]))):
-                return x
+            f, scale = self._residual_with_scale(x, u, xs)
+            scale = scale[ia]
+            if np.all(np.abs(f[ia]) <= tol * scale + 1e-300) or np.max(np.abs(step)) <= \
+                    1e-14 * (1.0 + np.max(np.abs(x[ia]))):
+                return x, f
         raise AlgebraicSolveError(
             f"{self.graph.name}: algebraic Newton did not converge in {max_iter} iterations"
         )
+
+    def consistent(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *, tol: float = 1e-10,
+                   max_iter: int = 25) -> np.ndarray:
+        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0``."""
+        return self.solve_algebraic(x, u, xs, tol=tol, max_iter=max_iter)[0]
 
     def evaluate(self, x, u, xs) -> ModelEvaluation:
         """Residual, capacitances and flows at ``(x, u, x_s)``."""
@@ -294,19 +361,21 @@ class GraphModel:
         )
 
     # -- dynamic right-hand side -----------------------------------------------------
-    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None):
-        """Assemble ``x`` from dynamic states and consistent algebraic states."""
+    def _full_state_and_residual(self, x_dynamic, u, xs, guess=None):
         x = np.zeros(self.n_states)
         x[self.dynamic_index] = x_dynamic
         x[self.algebraic_index] = self._x_alg_guess if guess is None else guess
-        x = self.consistent(x, u, xs)
+        x, f = self.solve_algebraic(x, u, xs)
         self._x_alg_guess = x[self.algebraic_index]
-        return x
+        return x, f
+
+    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None):
+        """Assemble ``x`` from dynamic states and consistent algebraic states."""
+        return self._full_state_and_residual(x_dynamic, u, xs, guess)[0]
 
     def dynamic_derivative(self, x_dynamic, u, xs) -> np.ndarray:
         """``dx_d/dt`` with the algebraic states eliminated."""
-        x = self.full_state(x_dynamic, u, xs)
-        f = self.residual(x, u, xs)
+        x, f = self._full_state_and_residual(x_dynamic, u, xs)
         c, _ = self.capacitances(x)
         idx = self.dynamic_index
         return f[idx] / c[idx]
@@ -314,10 +383,13 @@ class GraphModel:
     def dynamic_jacobian(self, x_dynamic, u, xs) -> np.ndarray:
         """Analytic ``d(dx_d/dt)/dx_d`` with the algebraic states eliminated (dense)."""
         x = self.full_state(x_dynamic, u, xs)
-        f, jx, _, _ = self.residual_and_jacobian(x, u, xs)
+        f, values = self.residual_and_jacobian_values(x, u, xs)
+        rows, cols, _, _ = self._pattern()
+        on_x = cols < self.n_states
+        jx = np.zeros((self.n_states, self.n_states))
+        jx[rows[on_x], cols[on_x]] = values[on_x]
         c, dc = self.capacitances(x)
         d, a = self.dynamic_index, self.algebraic_index
-        jx = jx.toarray()
         jdd = jx[np.ix_(d, d)]
         if a.size:
             jdd = jdd - jx[np.ix_(d, a)] @ sla.solve(jx[np.ix_(a, a)], jx[np.ix_(a, d)])

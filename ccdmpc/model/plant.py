@@ -42,6 +42,8 @@ class HoldResult:
     message: str
     n_rhs: int
     n_jac: int
+    sample_times: np.ndarray | None = None
+    samples: np.ndarray | None = None  # dynamic states at sample_times, (k, n_dynamic)
 
 
 class Plant:
@@ -58,8 +60,12 @@ class Plant:
         self.model = model
         self.settings = settings or PlantSettings()
 
-    def hold(self, t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> HoldResult:
-        """Integrate from ``t0`` to ``t1`` with the input ``u`` held; ``x`` is the full state."""
+    def hold(self, t0: float, t1: float, x: np.ndarray, u: np.ndarray,
+             sample_times: np.ndarray | None = None) -> HoldResult:
+        """Integrate from ``t0`` to ``t1`` with the input ``u`` held; ``x`` is the full state.
+
+        ``sample_times`` (within ``(t0, t1]``) are returned as dynamic-state samples.
+        """
         model = self.model
         dyn = model.dynamic_index
         u = np.asarray(u, dtype=float)
@@ -71,9 +77,12 @@ class Plant:
             return model.dynamic_jacobian(xd, u, model.sink_values(t))
 
         try:
+            t_eval = None
+            if sample_times is not None and len(sample_times):
+                t_eval = np.unique(np.concatenate([np.asarray(sample_times, float), [t1]]))
             sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method="BDF", jac=jac,
                             rtol=self.settings.rtol, atol=self.settings.atol,
-                            max_step=self.settings.max_step_s)
+                            max_step=self.settings.max_step_s, t_eval=t_eval)
         except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return HoldResult(False, np.asarray(x, float), f"{type(exc).__name__}: {exc}", 0, 0)
         if not sol.success:
@@ -85,7 +94,12 @@ class Plant:
             full = model.full_state(xd, u, model.sink_values(t1))
         except AlgebraicSolveError as exc:
             return HoldResult(False, np.asarray(x, float), str(exc), sol.nfev, sol.njev)
-        return HoldResult(True, full, "ok", sol.nfev, sol.njev)
+        samples = None
+        if sample_times is not None and len(sample_times):
+            keep = np.isin(sol.t, np.asarray(sample_times, float))
+            samples = sol.y[:, keep].T
+            sample_times = sol.t[keep]
+        return HoldResult(True, full, "ok", sol.nfev, sol.njev, sample_times, samples)
 
     def simulate(self, t_eval: np.ndarray, x0: np.ndarray, inputs: np.ndarray):
         """Open-loop run: ``inputs[k]`` held on ``[t_eval[k], t_eval[k+1])``.

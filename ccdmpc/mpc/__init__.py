@@ -1,0 +1,17 @@
+"""Centralized MPC of Eqs. (10)-(12): one DPP-parameterized cvxpy problem per structure."""
+
+from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
+from ccdmpc.mpc.reduction import choose_model_reduction
+from ccdmpc.mpc.settings import MPCSettings
+from ccdmpc.mpc.spec import ControlSpec, InputTie, StateBound, TrackedState
+
+__all__ = [
+    "CentralizedMPC",
+    "ControlSpec",
+    "InputTie",
+    "MPCPlan",
+    "MPCSettings",
+    "StateBound",
+    "TrackedState",
+    "choose_model_reduction",
+]

@@ -1,0 +1,71 @@
+"""Model reduction for the forward-Euler prediction model (paper Sec. III).
+
+Setting chosen capacitances to zero turns fast states into algebraic ones so that the
+explicit Euler map ``x+ = x + dt C^-1 (A x + ...)`` is stable at the controller's step.
+The NUMERICS-PROBE found that the rule ``C_i / |A_ii| < dt`` is not enough (fast voltages
+get their speed through algebraic currents); this module zeroes, one at a time, the state
+that participates most in the worst unstable mode of the reduced Euler map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ccdmpc.linearization.linearize import LinearModel
+
+
+def reduced_euler_map(lin: LinearModel, algebraic: np.ndarray, dt: float):
+    """``I + dt * C_d^-1 (A_dd - A_da A_aa^-1 A_ad)`` for the given algebraic set."""
+    A = lin.A.toarray()
+    d = np.flatnonzero(~algebraic)
+    a = np.flatnonzero(algebraic)
+    a_dd = A[np.ix_(d, d)]
+    if a.size:
+        a_dd = a_dd - A[np.ix_(d, a)] @ sla.solve(A[np.ix_(a, a)], A[np.ix_(a, d)])
+    return np.eye(d.size) + dt * a_dd / lin.C[d][:, None], d
+
+
+def choose_model_reduction(lin: LinearModel, dt: float, plant_algebraic: np.ndarray,
+                           keep_dynamic: tuple[int, ...] = (), tolerance: float = 1e-9,
+                           max_zeroed: int | None = None) -> np.ndarray:
+    """Boolean mask of states that are algebraic in the prediction model.
+
+    Parameters
+    ----------
+    lin : LinearModel
+        Linearization at a representative operating point.
+    dt : float
+        Controller step, s.
+    plant_algebraic : ndarray of bool
+        States that are algebraic already (zero capacitance in the plant).
+    keep_dynamic : tuple of int
+        States never to zero (e.g. the integrators the MPC must predict).
+    """
+    algebraic = np.array(plant_algebraic, dtype=bool)
+    limit = max_zeroed if max_zeroed is not None else int((~algebraic).sum())
+    for _ in range(limit):
+        try:
+            euler, d = reduced_euler_map(lin, algebraic, dt)
+        except (sla.LinAlgError, ValueError):
+            raise RuntimeError("model reduction made the algebraic block singular") from None
+        values, left, right = sla.eig(euler, left=True, right=True)
+        worst = int(np.argmax(np.abs(values)))
+        if np.abs(values[worst]) <= 1.0 + tolerance:
+            return algebraic
+        participation = np.abs(left[:, worst] * right[:, worst])
+        order = np.argsort(participation)[::-1]
+        for k in order:
+            candidate = d[k]
+            if candidate in keep_dynamic:
+                continue
+            trial = algebraic.copy()
+            trial[candidate] = True
+            a = np.flatnonzero(trial)
+            block = lin.A.toarray()[np.ix_(a, a)]
+            if np.linalg.cond(block) < 1e13:
+                algebraic = trial
+                break
+        else:
+            raise RuntimeError("model reduction found no state to zero")
+    return algebraic

@@ -1,0 +1,74 @@
+"""Typed, validated MPC settings (the controller design variables phi live here)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+BAND_MODES = ("additive", "multiplicative")
+REDUCTIONS = ("eigen", "none")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of the centralized MPC (Eqs. 10-12).
+
+    Attributes
+    ----------
+    dt_s : float
+        Controller time step ``phi_1 = Delta t``, s.
+    epsilon : float
+        Input band ``phi_2`` (0..1).
+    tracking_weight : float
+        ``phi_3``, the velocity-tracking weight in ``Lambda_x,c`` (per (rad/s)^2).
+    horizon : int
+        ``N_p`` (paper: 4).
+    inputs_applied : int
+        Inputs of each plan applied before the next call (paper: 2).
+    band : {"additive", "multiplicative"}
+        ``"multiplicative"`` is the paper's literal ``(1 -+ eps) u_k|k``, which freezes an
+        input that is 0 (NUMERICS-PROBE "decision 1"); ``"additive"`` (default) uses
+        ``u_k|k -+ eps (u_max - u_min)``.
+    input_change_weight : float
+        Penalty on squared input changes, each normalized by its range (makes the optimum
+        unique; the paper has none: 0 reproduces it literally).
+    solver : str
+        cvxpy solver name (default ``"CLARABEL"``).
+    reduction : {"eigen", "none"}
+        Model reduction: ``"eigen"`` zeroes, one at a time, the capacitance that dominates
+        the worst unstable mode of the forward-Euler prediction model until it is stable.
+    """
+
+    dt_s: float = 1.0
+    epsilon: float = 0.25
+    tracking_weight: float = 100.0
+    horizon: int = 4
+    inputs_applied: int = 2
+    band: str = "additive"
+    input_change_weight: float = 1e-3
+    solver: str = "CLARABEL"
+    reduction: str = "eigen"
+
+    def __post_init__(self) -> None:
+        if not self.dt_s > 0:
+            raise ValueError(f"dt_s must be > 0, got {self.dt_s}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
+        if not self.tracking_weight >= 0:
+            raise ValueError(f"tracking_weight must be >= 0, got {self.tracking_weight}")
+        if not (isinstance(self.horizon, int) and self.horizon >= 1):
+            raise ValueError(f"horizon must be an integer >= 1, got {self.horizon!r}")
+        if not (isinstance(self.inputs_applied, int) and 1 <= self.inputs_applied
+                <= self.horizon):
+            raise ValueError(f"inputs_applied must be an integer in [1, horizon], got "
+                             f"{self.inputs_applied!r}")
+        if self.band not in BAND_MODES:
+            raise ValueError(f"band must be one of {BAND_MODES}, got {self.band!r}")
+        if self.reduction not in REDUCTIONS:
+            raise ValueError(f"reduction must be one of {REDUCTIONS}, got {self.reduction!r}")
+        if not self.input_change_weight >= 0:
+            raise ValueError("input_change_weight must be >= 0")
+        import cvxpy as cp
+
+        if self.solver not in cp.installed_solvers():
+            raise ValueError(f"solver {self.solver!r} is not installed; installed: "
+                             f"{cp.installed_solvers()}")

@@ -1,0 +1,94 @@
+"""What a problem tells its controller and objectives: tracked states, bounds, input ties.
+
+This is problem data (it lives with the system in ``problems/``); the MPC and the
+objectives read it, so adding a component never means touching the MPC.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ccdmpc.model.graph_model import GraphModel
+
+
+@dataclass(frozen=True)
+class TrackedState:
+    """A state that follows a reference derived from the drive cycle.
+
+    Attributes
+    ----------
+    state : str
+        State label, e.g. ``"wheels.wheel_angular_velocity"``.
+    reference_per_cycle_unit : float
+        Reference = cycle speed (m/s) times this (e.g. ``1 / 0.32`` rad/s per m/s).
+    objective_weight : float
+        Internal weight in ``Lambda_x`` of J_st (Eq. 5).
+    """
+
+    state: str
+    reference_per_cycle_unit: float
+    objective_weight: float
+
+
+@dataclass(frozen=True)
+class StateBound:
+    """A soft state constraint ``lower <= x <= upper`` with internal weight (Eqs. 6, 11)."""
+
+    state: str
+    lower: float
+    upper: float
+    weight: float
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class InputTie:
+    """``Z1 u = Z2 x``: an input equals ``offset + slope * state`` (mass flow vs speed)."""
+
+    input: str
+    state: str
+    offset: float
+    slope: float
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """Everything controller- and objective-facing that a problem declares.
+
+    Attributes
+    ----------
+    tracked : TrackedState
+    bounds : tuple of StateBound
+    ties : tuple of InputTie
+    energy_edges : tuple of str
+        Edge labels whose power enters J_en (Eq. 7), each with internal weight 1.
+    size_weights : dict
+        ``w_c`` of J_size (Eq. 8) per design-variable name (missing ones weigh 0).
+    initial_inputs : dict
+        Input values applied before the first MPC call (missing ones: nominal).
+    """
+
+    tracked: TrackedState
+    bounds: tuple[StateBound, ...] = ()
+    ties: tuple[InputTie, ...] = ()
+    energy_edges: tuple[str, ...] = ()
+    size_weights: dict[str, float] = field(default_factory=dict)
+    initial_inputs: dict[str, float] = field(default_factory=dict)
+
+    def validate(self, model: GraphModel) -> None:
+        """Raise ``ValueError`` naming the first label the model does not have."""
+        states = set(model.state_names)
+        inputs = set(model.input_names)
+        for label in [self.tracked.state] + [b.state for b in self.bounds] + \
+                [t.state for t in self.ties]:
+            if label not in states:
+                raise ValueError(f"control spec names unknown state {label!r}")
+        for label in [t.input for t in self.ties] + list(self.initial_inputs):
+            if label not in inputs:
+                raise ValueError(f"control spec names unknown input {label!r}")
+        for label in self.energy_edges:
+            if label not in model.edge_names:
+                raise ValueError(f"control spec names unknown or dropped edge {label!r}")
+        for name in self.size_weights:
+            if name not in model.design_names:
+                raise ValueError(f"control spec weighs unknown design variable {name!r}")
