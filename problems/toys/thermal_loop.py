@@ -64,3 +64,15 @@ def build_system(ambient_degC: float = 25.0, heat_load_W: float = 500.0) -> Syst
     system.scale(Scaling("loop", "edge", 4, Proportional("radiator_size")))
     system.scale(Scaling("loop", "capacitance", 2, Proportional("radiator_size", 0.5)))
     return system
+
+
+def control_spec():
+    """Track the plate temperature (reference = 25 degC + the cycle value) by pump flow."""
+    from ccdmpc.mpc.spec import ControlSpec, StateBound, TrackedState
+
+    return ControlSpec(
+        tracked=TrackedState("plate.plate_temperature", 1.0, 1.0),
+        bounds=(StateBound("loop.hot_side_temperature", 0.0, 60.0, 1.4e3),),
+        energy_edges=("plate.e1",),
+        size_weights={"radiator_size": 1.0},
+    )

@@ -1,0 +1,102 @@
+"""Command line: ``ccdmpc model``, ``ccdmpc simulate``, ``ccdmpc optimize``, ``ccdmpc tables``.
+
+Bad input (manifest, cycle, problem, output folder) ends with one line on stderr naming
+the file, the field and what was expected, and exit code 2 - never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ccdmpc.closedloop.cycle import CycleError
+from ccdmpc.graph.errors import ModelDeclarationError
+from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.problem_loader import ProblemError
+
+USER_ERRORS = (ManifestError, CycleError, ProblemError, ModelDeclarationError)
+
+
+class OutputError(ValueError):
+    """An output folder cannot be created or written."""
+
+
+def ensure_writable(folder: str | Path) -> Path:
+    """Create ``folder`` if needed and check that it can be written, or raise OutputError."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create output folder ({exc.strerror})") from None
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{folder}: output folder is not writable")
+    return folder
+
+
+def _cmd_model(args) -> int:
+    from ccdmpc.results.describe import describe_model
+
+    print(describe_model(args.problem, picture=args.picture))
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from ccdmpc.study.simulate import simulate_manifest
+
+    out = ensure_writable(args.out) if args.out else None
+    simulate_manifest(args.manifest, out=out, cycle=args.cycle, until_s=args.until,
+                      progress=not args.quiet)
+    return 0
+
+
+def _cmd_run_main(args) -> int:
+    from ccdmpc.study.validation import run_validation
+
+    run_validation(Path(args.manifest), Path(args.out), until_s=args.until)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``ccdmpc`` command."""
+    parser = argparse.ArgumentParser(prog="ccdmpc", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("model", help="describe a problem's composed model")
+    p.add_argument("problem", help="problem name (e.g. hev) or folder (problems/hev)")
+    p.add_argument("--picture", help="write a picture of the composed graph here (PNG)")
+    p.set_defaults(func=_cmd_model)
+
+    p = sub.add_parser("simulate", help="run one closed-loop evaluation from a manifest")
+    p.add_argument("manifest")
+    p.add_argument("--cycle", help="drive-cycle CSV (time_s,speed_mps) overriding the manifest")
+    p.add_argument("--until", type=float, help="stop after this many seconds of the cycle")
+    p.add_argument("--out", help="folder for metrics.json, trajectories and the figure")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("run-main", help="the main job: the Section V.B validation")
+    p.add_argument("--manifest", default="experiments/validate_base.toml")
+    p.add_argument("--out", default="results")
+    p.add_argument("--until", type=float, default=None)
+    p.set_defaults(func=_cmd_run_main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (*USER_ERRORS, OutputError) as exc:
+        print(f"ccdmpc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ccdmpc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

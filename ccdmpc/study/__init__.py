@@ -1,0 +1,1 @@
+"""Studies: experiment manifests, problems, stores and optimization runs."""

@@ -1,0 +1,55 @@
+"""One design evaluation: build the problem's model with a design and run the closed loop."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from functools import lru_cache
+
+from ccdmpc.closedloop.cycle import DriveCycle
+from ccdmpc.closedloop.loop import ClosedLoopSettings, run_closed_loop
+from ccdmpc.model.graph_model import GraphModel
+from ccdmpc.model.plant import PlantSettings
+from ccdmpc.mpc.settings import MPCSettings
+from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.results.record import ClosedLoopResult
+from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.problem_loader import load_problem
+
+
+@lru_cache(maxsize=8)
+def _composed(problem: str):
+    module = load_problem(problem)
+    return module, module.build_system().compose(), module.control_spec()
+
+
+def check_design(model: GraphModel, design: Mapping[str, float], where: str) -> None:
+    """Raise :class:`ManifestError` for unknown names or values outside the bounds."""
+    bounds = {d.name: d for d in model.graph.design_variables}
+    for name, value in design.items():
+        if name not in bounds:
+            raise ManifestError(f"{where}: unknown design variable {name!r}; expected one of "
+                                f"{sorted(bounds)}")
+        spec = bounds[name]
+        if not spec.lower <= value <= spec.upper:
+            raise ManifestError(f"{where}: {name} = {value} is outside its bounds "
+                                f"[{spec.lower}, {spec.upper}]")
+
+
+def build_model(problem: str, design: Mapping[str, float], where: str = "design"):
+    """The problem's numeric model with ``design`` applied, and its control spec."""
+    _, graph, spec = _composed(problem)
+    model = GraphModel(graph)
+    check_design(model, design, where)
+    model.set_design(design)
+    return model, spec
+
+
+def evaluate_design(problem: str, design: Mapping[str, float], cycle: DriveCycle,
+                    controller: MPCSettings, plant: PlantSettings | None = None,
+                    objectives: ObjectiveSettings | None = None,
+                    limits: ClosedLoopSettings | None = None,
+                    progress: Callable[[float, float], None] | None = None) -> ClosedLoopResult:
+    """Run one closed-loop evaluation of ``design`` under ``controller``."""
+    model, spec = build_model(problem, design)
+    return run_closed_loop(model, spec, cycle, controller, plant, objectives, limits,
+                           progress=progress)

@@ -1,0 +1,181 @@
+"""Experiment manifests (TOML): typed, validated, unknown keys rejected.
+
+A simulation manifest::
+
+    [run]
+    problem = "hev"          # a package in problems/ (or a path to one)
+    cycle = "udds"           # built-in cycle name, or a CSV path relative to the manifest
+    until_s = 60.0           # optional: stop early
+
+    [design]                 # plant design variables by name (others: nominal)
+    [controller]             # MPCSettings fields: dt_s, epsilon, tracking_weight, ...
+    [plant]                  # PlantSettings fields: rtol, atol, max_step_s
+    [objectives]             # ObjectiveSettings fields
+    [limits]                 # ClosedLoopSettings fields except until_s
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ccdmpc.closedloop.cycle import CycleError, DriveCycle
+from ccdmpc.closedloop.loop import ClosedLoopSettings
+from ccdmpc.model.plant import PlantSettings
+from ccdmpc.mpc.settings import MPCSettings
+from ccdmpc.objectives.objectives import ObjectiveSettings
+
+
+class ManifestError(ValueError):
+    """A manifest is malformed; the message names the file, the field and what was expected."""
+
+
+def _typed(where: str, key: str, value: Any, expected: type | tuple) -> Any:
+    if isinstance(value, bool) and expected is not bool and bool not in (
+            expected if isinstance(expected, tuple) else (expected,)):
+        raise ManifestError(f"{where}: {key} must be {_type_name(expected)}, got {value!r}")
+    if expected is float and isinstance(value, int):
+        return float(value)
+    if not isinstance(value, expected):
+        raise ManifestError(f"{where}: {key} must be {_type_name(expected)}, got {value!r}")
+    return value
+
+
+def _type_name(expected) -> str:
+    if isinstance(expected, tuple):
+        return " or ".join(_type_name(e) for e in expected)
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false",
+            dict: "a table"}.get(expected, expected.__name__)
+
+
+def settings_from_table(cls, table: dict, where: str, exclude: tuple[str, ...] = ()):
+    """Build a settings dataclass from a TOML table; unknown keys and bad types are errors."""
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name not in exclude}
+    values = {}
+    for key, value in table.items():
+        if key not in fields:
+            raise ManifestError(f"{where}: unknown key {key!r}; expected one of "
+                                f"{sorted(fields)}")
+        default = fields[key].default
+        if isinstance(default, bool):
+            expected = bool
+        elif isinstance(default, float) or default is None:
+            expected = float
+        elif isinstance(default, int):
+            expected = int
+        else:
+            expected = type(default)
+        values[key] = _typed(where, key, value, expected)
+    try:
+        return cls(**values)
+    except (ValueError, TypeError) as exc:
+        raise ManifestError(f"{where}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class SimulationManifest:
+    """A validated simulation manifest."""
+
+    path: Path
+    problem: str
+    cycle: DriveCycle
+    design: dict[str, float] = field(default_factory=dict)
+    controller: MPCSettings = field(default_factory=MPCSettings)
+    plant: PlantSettings = field(default_factory=PlantSettings)
+    objectives: ObjectiveSettings = field(default_factory=ObjectiveSettings)
+    limits: ClosedLoopSettings = field(default_factory=ClosedLoopSettings)
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file or raise a one-line :class:`ManifestError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ManifestError(f"{path}: manifest not found")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ManifestError(f"{path}: malformed TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ManifestError(f"{path}: not a UTF-8 text file") from None
+
+
+def resolve_cycle(value: str, base: Path, where: str) -> DriveCycle:
+    """A built-in cycle name or a CSV path (relative to ``base``)."""
+    try:
+        if value.endswith(".csv") or "/" in value:
+            path = Path(value)
+            if not path.is_absolute():
+                path = base / path
+            return DriveCycle.from_csv(path)
+        return DriveCycle.builtin(value)
+    except CycleError as exc:
+        raise ManifestError(f"{where}: cycle: {exc}") from None
+
+
+def _check_sections(data: dict, allowed: tuple[str, ...], where: Path) -> None:
+    for key, value in data.items():
+        if key not in allowed:
+            raise ManifestError(f"{where}: unknown section [{key}]; expected one of "
+                                f"{list(allowed)}")
+        if not isinstance(value, dict):
+            raise ManifestError(f"{where}: {key} must be a table ([{key}])")
+
+
+def parse_run_table(data: dict, path: Path, extra: tuple[str, ...] = ()) -> dict:
+    """Validate ``[run]``: problem (required), cycle, until_s."""
+    run = data.get("run")
+    if run is None:
+        raise ManifestError(f"{path}: missing section [run]")
+    allowed = ("problem", "cycle", "until_s", *extra)
+    for key in run:
+        if key not in allowed:
+            raise ManifestError(f"{path}: [run] unknown key {key!r}; expected one of "
+                                f"{list(allowed)}")
+    if "problem" not in run:
+        raise ManifestError(f"{path}: [run] missing key 'problem'")
+    _typed(f"{path}: [run]", "problem", run["problem"], str)
+    cycle_name = _typed(f"{path}: [run]", "cycle", run.get("cycle", "udds"), str)
+    out = {"problem": run["problem"], "cycle": resolve_cycle(cycle_name, path.parent,
+                                                             f"{path}: [run]")}
+    if "until_s" in run:
+        until = _typed(f"{path}: [run]", "until_s", run["until_s"], float)
+        if not until > 0:
+            raise ManifestError(f"{path}: [run] until_s must be > 0, got {until}")
+        out["until_s"] = until
+    return out
+
+
+def parse_design_table(table: dict, where: str) -> dict[str, float]:
+    """Design values by name: numbers only (bounds are checked against the problem)."""
+    return {k: _typed(where, k, v, float) for k, v in table.items()}
+
+
+def load_simulation_manifest(path: str | Path, cycle_override: str | None = None,
+                             until_override: float | None = None) -> SimulationManifest:
+    """Read and validate a simulation manifest."""
+    path = Path(path)
+    data = read_toml(path)
+    _check_sections(data, ("run", "design", "controller", "plant", "objectives", "limits"),
+                    path)
+    run = parse_run_table(data, path)
+    cycle = run["cycle"]
+    if cycle_override is not None:
+        cycle = resolve_cycle(cycle_override, Path.cwd(), "--cycle")
+    until = until_override if until_override is not None else run.get("until_s")
+    limits_table = dict(data.get("limits", {}))
+    limits = settings_from_table(ClosedLoopSettings, limits_table, f"{path}: [limits]",
+                                 exclude=("until_s",))
+    limits = dataclasses.replace(limits, until_s=until)
+    return SimulationManifest(
+        path=path, problem=run["problem"], cycle=cycle,
+        design=parse_design_table(data.get("design", {}), f"{path}: [design]"),
+        controller=settings_from_table(MPCSettings, data.get("controller", {}),
+                                       f"{path}: [controller]"),
+        plant=settings_from_table(PlantSettings, data.get("plant", {}), f"{path}: [plant]"),
+        objectives=settings_from_table(ObjectiveSettings, data.get("objectives", {}),
+                                       f"{path}: [objectives]"),
+        limits=limits,
+    )
