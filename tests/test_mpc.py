@@ -1,0 +1,149 @@
+"""The cvxpy MPC: DPP, agreement with an independently assembled QP, prediction quality,
+failure fallback and compile counting."""
+
+import numpy as np
+import pytest
+
+from ccdmpc.closedloop import DriveCycle, run_closed_loop
+from ccdmpc.linearization import linearize
+from ccdmpc.model.plant import Plant
+from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
+from ccdmpc.mpc.direct_qp import solve_direct
+from ccdmpc.mpc.problem import MPCPlan
+from problems.toys import battery_bus, thermal_loop
+
+
+def _setup(build, spec, settings):
+    model = build().build()
+    u = model.input_nominal.copy()
+    xs = model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    lin = linearize(model, x, u, xs)
+    alg = choose_model_reduction(lin, settings.dt_s, model.algebraic)
+    return model, x, u, xs, lin, CentralizedMPC(model, spec, settings, alg)
+
+
+CASES = [
+    (battery_bus.build_system, battery_bus.control_spec, np.array([0, 50, 100, 150, 200.0])),
+    (thermal_loop.build_system, thermal_loop.control_spec, np.array([25, 30, 35, 40, 40.0])),
+]
+
+
+@pytest.mark.parametrize("build, make_spec, reference", CASES)
+@pytest.mark.parametrize("band", ["additive", "multiplicative"])
+def test_cvxpy_mpc_matches_directly_assembled_clarabel_qp(build, make_spec, reference, band):
+    settings = MPCSettings(dt_s=0.5, band=band)
+    model, x, u, xs, lin, mpc = _setup(build, make_spec(), settings)
+    assert mpc.problem.is_dpp()
+    sinks = np.tile(xs, (settings.horizon, 1))
+    plan = mpc.solve(lin, x, u, reference, sinks, 1.0)
+    direct = solve_direct(mpc, lin, x, u, reference, sinks, 1.0)
+    assert plan.success and direct.status == "Solved"
+    assert plan.objective == pytest.approx(direct.objective, rel=1e-5, abs=1e-8)
+    scale = np.maximum(model.input_upper - model.input_lower, 1e-9)
+    assert np.max(np.abs(plan.inputs - direct.inputs) / scale) < 5e-3  # flat optimum
+
+
+def test_parameter_updates_do_not_recompile():
+    settings = MPCSettings(dt_s=0.5)
+    model, x, u, xs, lin, mpc = _setup(battery_bus.build_system, battery_bus.control_spec(),
+                                       settings)
+    sinks = np.tile(xs, (settings.horizon, 1))
+    mpc.solve(lin, x, u, np.zeros(5), sinks, 1.0)
+    cache = mpc.problem._cache.param_prog
+    for ref in (10.0, 100.0):
+        plan = mpc.solve(lin, x, u, np.full(5, ref), sinks, 5.0)
+        assert plan.success
+    assert mpc.problem._cache.param_prog is cache  # same compiled parametric program
+    assert mpc.compile_count == 1
+
+
+def test_one_step_prediction_matches_nonlinear_plant():
+    settings = MPCSettings(dt_s=0.5, epsilon=0.02)  # small input changes
+    model, x, u, xs, lin, mpc = _setup(battery_bus.build_system, battery_bus.control_spec(),
+                                       settings)
+    # move to a near-steady operating point first, then linearize there
+    warm = Plant(model).hold(0.0, 20.0, x, u)
+    assert warm.success
+    x = warm.x
+    lin = linearize(model, x, u, xs)
+    speed = model.state_names.index("fan.speed")
+    plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), np.tile(xs, (settings.horizon, 1)),
+                     1.0)
+    assert plan.success
+    assert np.max(np.abs(plan.inputs[0] - u)) > 0  # the plan does move the input
+    result = Plant(model).hold(0.0, settings.dt_s, x, plan.inputs[0])
+    assert result.success
+    compare = [i for i in mpc.dyn]  # states that stay dynamic in the prediction
+    predicted, actual = plan.states[1, compare], result.x[compare]
+    # within 1 % of each state, and the one-step change has the right sign and size
+    # (forward Euler over dt is first-order accurate: 25 % on the increment here)
+    np.testing.assert_allclose(predicted, actual, rtol=1e-2, atol=1e-6)
+    change_pred, change_true = predicted - x[compare], actual - x[compare]
+    big = np.abs(change_true) > 1e-6 * (1 + np.abs(actual))
+    assert np.all(np.sign(change_pred[big]) == np.sign(change_true[big]))
+    assert np.all(np.abs(change_pred[big] - change_true[big]) <= 0.25 * np.abs(change_true[big]))
+
+
+def test_failed_qp_takes_fallback_and_is_counted(monkeypatch):
+    model = battery_bus.build_system().build()
+    spec = battery_bus.control_spec()
+    cycle = DriveCycle("toy", np.array([0, 10.0]), np.array([0, 10.0]))
+    real_solve = CentralizedMPC.solve
+    calls = {"n": 0}
+
+    def flaky(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] in (3, 4):  # two consecutive failures
+            n, m, N = model.n_states, model.n_inputs, self.settings.horizon
+            return MPCPlan(False, "infeasible", np.full((N, m), np.nan),
+                           np.full((N + 1, n), np.nan), float("nan"), 0.0, 0.0)
+        return real_solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(CentralizedMPC, "solve", flaky)
+    result = run_closed_loop(model, spec, cycle, MPCSettings(dt_s=0.5))
+    assert result.ok
+    assert result.metrics["mpc_failures"] == 2
+    assert result.metrics["mpc_compiles"] == 1
+    # call 3 (t = 2.0 s) used inputs 3 and 4 of plan 2 (unused before); call 4 held the last
+    assert np.all(np.isfinite(result.inputs))
+
+
+def test_solver_error_is_a_failed_plan_not_an_exception(monkeypatch):
+    import cvxpy as cp
+
+    settings = MPCSettings(dt_s=0.5)
+    model, x, u, xs, lin, mpc = _setup(battery_bus.build_system, battery_bus.control_spec(),
+                                       settings)
+
+    def broken(*args, **kwargs):
+        raise cp.error.SolverError("forced failure")
+
+    monkeypatch.setattr(mpc.problem, "solve", broken)
+    plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (settings.horizon, 1)), 1.0)
+    assert not plan.success and "forced failure" in plan.status
+
+
+def test_model_reduction_makes_euler_prediction_stable():
+    from ccdmpc.mpc.reduction import reduced_euler_map
+
+    model = battery_bus.build_system().build()
+    u, xs = model.input_nominal, model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    lin = linearize(model, x, u, xs)
+    before, _ = reduced_euler_map(lin, model.algebraic, 0.5)
+    assert np.max(np.abs(np.linalg.eigvals(before))) > 1.0  # the bus voltage is too fast
+    alg = choose_model_reduction(lin, 0.5, model.algebraic)
+    after, _ = reduced_euler_map(lin, alg, 0.5)
+    assert np.max(np.abs(np.linalg.eigvals(after))) <= 1.0 + 1e-9
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="epsilon"):
+        MPCSettings(epsilon=1.5)
+    with pytest.raises(ValueError, match="band"):
+        MPCSettings(band="sideways")
+    with pytest.raises(ValueError, match="not installed"):
+        MPCSettings(solver="NOPE")
+    with pytest.raises(ValueError, match="inputs_applied"):
+        MPCSettings(horizon=2, inputs_applied=3)
