@@ -1,10 +1,10 @@
-# ccdmpc — one local virtual environment, made from pyproject.toml when it changes.
+# ccdmpc - one local virtual environment, made from pyproject.toml when it changes.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-all bench tables lint clean
+.PHONY: run validation test test-all bench tables lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -12,8 +12,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
+# The main job: the Section V.B validation of the base design over the full UDDS
+# (writes results/validation/ and results/validation.md).
 run: $(STAMP)
 	$(PY) -m ccdmpc.cli run-main
+
+validation: run
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -21,8 +25,14 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
+bench: $(STAMP)
+	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md
+
+tables: $(STAMP)
+	$(PY) -m ccdmpc.cli tables
+
 lint: $(STAMP)
-	$(PY) -m ruff check ccdmpc problems tests
+	$(PY) -m ruff check ccdmpc problems tests benchmarks
 
 clean:
 	rm -rf $(VENV) .pytest_cache

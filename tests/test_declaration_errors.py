@@ -159,3 +159,23 @@ def test_type_two_vertex_with_indivisible_edge():
     s.add("c", comp)
     with pytest.raises(ModelDeclarationError, match=r"c.i is type 2 .* edge c.e1 \(type 5\)"):
         s.build()
+
+
+def test_initial_value_for_algebraic_state_is_rejected():
+    comp = Component("c", (Vertex(1, "i", 1, 0.0), Vertex(2, "t", 1, 1.0)), (),
+                     (Edge(1, 1, 2, 5, 1.0),))
+    s = SystemBuilder("sys")
+    s.add("c", comp)
+    with pytest.raises(ModelDeclarationError, match=r"set_initial on c.1 \(i\), an algebraic"):
+        s.set_initial("c", 1, 3.0)
+
+
+def test_reversed_edge_swaps_tail_and_head_arguments_of_its_parameter():
+    from ccdmpc.graph import Nonlinear
+
+    alpha = Nonlinear("2 x_tail", lambda t: 2 * t, lambda t: (2.0,), ("tail",))
+    comp = Component("c", (Vertex(1, "a", 1, 1.0), Vertex(2, "b", 1, 1.0)), (),
+                     (Edge(1, 1, 2, 1, alpha),))
+    rev = comp.with_reversed_edges([1])
+    assert (rev.edge(1).tail, rev.edge(1).head) == (2, 1)
+    assert rev.edge(1).alpha.arguments == ("head",)  # still vertex 1

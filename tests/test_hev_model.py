@@ -134,6 +134,9 @@ def test_table_1_2_electrical_values():
         assert (r.tail, r.head) == (e.head, e.tail)
     for n in (3, 5, 7, 8):
         assert _edge(c.RECTIFIER, n) == _edge(c.INVERTER, n)
+    # reversal only flips the sign because the reversed edges are symmetric products t*h
+    assert all(c.RECTIFIER.edge(n).type in (3, 8) for n in (1, 2, 4, 6))
+    assert all(c.GENERATOR.edge(n).type == 3 for n in (1, 2, 5))
 
 
 def test_table_3_4_mechanical_values():
@@ -303,6 +306,17 @@ def test_control_data_refers_to_the_model(model):
     assert bounds["air_path_mass_flow"][0] == pytest.approx(0.0139)
 
 
+def test_problem_package_loads(model):
+    """``problems.hev`` is a loadable problem: build_system() and a valid control_spec()."""
+    from ccdmpc.study.problem_loader import load_problem
+
+    problem = load_problem("hev")
+    spec = problem.control_spec()
+    spec.validate(model)
+    assert spec.tracked.state == control.SPEED_STATE
+    assert len(spec.bounds) == 14 and len(spec.ties) == 5
+
+
 def test_initial_state(model):
     x0 = model.initial_state
     state = dict(zip(model.state_names, x0, strict=True))
@@ -458,8 +472,8 @@ def test_a_zero_inputs_stay_at_ambient(model):
     """(a) All inputs 0, ambient 25 degC, start at ambient: nothing moves over 600 s.
 
     The only power left is the 1e-4 S shunt leakage of the HV-side nodes (bus, inverter,
-    rectifier, converter 1: ~8.4 W each at 290 V), which warms the power electronics by
-    about a tenth of a kelvin and drains SOC by ~1.3e-3 in 600 s (checked exactly).
+    rectifier, converter 1: ~8.4 W each at 290 V), which warms the HV-side power electronics
+    by up to ~0.16 K and drains SOC by ~1.3e-3 in 600 s (checked exactly).
     """
     u = np.zeros(model.n_inputs)
     xs = model.sink_values(0.0)
@@ -485,6 +499,29 @@ def test_a_zero_inputs_stay_at_ambient(model):
     hottest = model.state_names[dyn[np.argmax(np.where(temps, end, -np.inf))]]
     assert hottest.split(".")[0] in ("inverter", "rectifier", "converter_1", "pe_loop",
                                      "thermal_combiner")
+
+
+def test_a_temperatures_relax_to_ambient_with_coolant_flowing(model):
+    """(a, continued) Inputs 0 except the five mass flows (nominal): temperatures started
+    10 K above ambient relax to it (the slowest heat-exchanger modes take hours, so 2e5 s).
+    What remains is the steady rise of the power electronics from the shunt leakage."""
+    u = np.zeros(model.n_inputs)
+    for name in control.MASS_FLOW_TIES:
+        k = model.input_names.index(name)
+        u[k] = model.input_nominal[k]
+    xs = model.sink_values(0.0)
+    x0 = _rest_state(model)
+    temps = np.array([unit == "degC" for unit in model.state_units]) & ~model.algebraic
+    x0[temps] += 10.0
+    sol = _simulate(model, u, xs, x0, 2.0e5)
+    dyn_temps = temps[model.dynamic_index]
+    offset = sol.y[dyn_temps, -1] - AMBIENT
+    assert np.all(np.abs(offset) < 0.6)
+    labels = [model.state_names[i] for i in model.dynamic_index[dyn_temps]]
+    assert labels[int(np.argmax(offset))].split(".")[0] in ("inverter", "rectifier",
+                                                            "converter_1")
+    assert sol.y[_dyn(model, "battery.surface_temperature"), -1] == pytest.approx(AMBIENT,
+                                                                                  abs=0.05)
 
 
 def test_b_inverter_duty_accelerates_and_drains_soc(model):

@@ -48,7 +48,8 @@ class DriveCycle:
             raise CycleError(f"{path}: empty drive-cycle file")
         header = [h.strip() for h in rows[0]]
         if header != ["time_s", "speed_mps"]:
-            raise CycleError(f"{path}: columns must be 'time_s,speed_mps', got {','.join(header)!r}")
+            got = ",".join(header)
+            raise CycleError(f"{path}: columns must be 'time_s,speed_mps', got {got!r}")
         times, speeds = [], []
         for line_no, row in enumerate(rows[1:], start=2):
             if not row or all(not c.strip() for c in row):

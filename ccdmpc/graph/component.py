@@ -111,9 +111,15 @@ class Component:
         wanted = set(numbers)
         for n in wanted:
             self.edge(n)
-        edges = tuple(
-            replace(e, tail=e.head, head=e.tail) if e.number in wanted else e for e in self.edges
-        )
+        swap = {"tail": "head", "head": "tail"}
+
+        def reverse(edge: Edge) -> Edge:
+            alpha = edge.alpha
+            if isinstance(alpha, Nonlinear):  # "tail"/"head" arguments follow the ends
+                alpha = replace(alpha, arguments=tuple(swap.get(a, a) for a in alpha.arguments))
+            return replace(edge, tail=edge.head, head=edge.tail, alpha=alpha)
+
+        edges = tuple(reverse(e) if e.number in wanted else e for e in self.edges)
         return replace(self, kind=kind or self.kind, edges=edges)
 
     def with_values(

@@ -134,7 +134,12 @@ class SystemBuilder:
         if inst is None:
             raise ModelDeclarationError(f"{self.name}: set_initial names unknown instance "
                                         f"{instance!r}")
-        inst.component.vertex(number)
+        vertex = inst.component.vertex(number)
+        if vertex.is_algebraic:
+            raise ModelDeclarationError(
+                f"{self.name}: set_initial on {instance}.{number} ({vertex.name}), an algebraic "
+                "state: its value is solved, not given"
+            )
         self._initial[(instance, number)] = float(value)
 
     def add_design_variable(self, variable: DesignVariable) -> None:

@@ -9,6 +9,7 @@ effort-times-flow edges; those are solved by Newton's method with the analytic J
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -90,6 +91,7 @@ class GraphModel:
         self.input_upper = np.array([s.upper for s in graph.inputs])
         self.input_nominal = np.array([s.nominal for s in graph.inputs])
         self._x_alg_guess = np.zeros(self.algebraic_index.size)
+        self._alg_lu = None
         self.set_design(design or {})
 
     # -- structure ------------------------------------------------------------------
@@ -171,6 +173,7 @@ class GraphModel:
                 psi[j] *= s.factor(values[s.factor.variable])
         self.psi_c = psi_c
         self.psi = psi
+        self._alg_lu = None
 
     # -- sinks ------------------------------------------------------------------------
     def sink_values(self, t: float) -> np.ndarray:
@@ -181,14 +184,17 @@ class GraphModel:
         return out
 
     # -- evaluation -------------------------------------------------------------------
-    def _alphas(self, z: np.ndarray, u: np.ndarray):
+    def _alphas(self, z: np.ndarray, u: np.ndarray, gradients: bool = True):
         alpha = self._alpha_base.copy()
         grads = []
         for j, param, is_input, idx in self._nonlinear_edges:
-            args = np.array([u[i] if inp else z[i] for inp, i in zip(is_input, idx, strict=True)])
-            value, grad = param.value_and_gradient(*args)
+            args = [u[i] if inp else z[i] for inp, i in zip(is_input, idx, strict=True)]
+            if gradients:
+                value, grad = param.value_and_gradient(*args)
+                grads.append(grad)
+            else:
+                value = float(param.function(*args))
             alpha[j] = value
-            grads.append(grad)
         return alpha, grads
 
     def _edge_inputs(self, u: np.ndarray) -> np.ndarray:
@@ -208,7 +214,7 @@ class GraphModel:
     def edge_flows(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
         """Power flows ``Psi y`` of every edge, W."""
         z = np.concatenate([x, xs])
-        alpha, _ = self._alphas(z, u)
+        alpha, _ = self._alphas(z, u, gradients=False)
         uu = self._edge_inputs(u)
         P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
         return alpha * self.psi * P[FULL]
@@ -255,7 +261,7 @@ class GraphModel:
     def _evaluate(self, x, u, xs, jacobian: bool):
         z = np.concatenate([x, xs])
         u = np.asarray(u, dtype=float)
-        alpha, grads = self._alphas(z, u)
+        alpha, grads = self._alphas(z, u, gradients=jacobian)
         a = alpha * self.psi
         uu = self._edge_inputs(u)
         P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
@@ -296,7 +302,7 @@ class GraphModel:
     def _residual_with_scale(self, x, u, xs) -> tuple[np.ndarray, np.ndarray]:
         """Residual and, per row, the sum of the magnitudes of its terms."""
         z = np.concatenate([x, xs])
-        alpha, _ = self._alphas(z, u)
+        alpha, _ = self._alphas(z, u, gradients=False)
         P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], self._edge_inputs(u))
         e, m = self._c_edges, self._c_modes
         terms = self._c_signs * alpha[e] * self.psi[e] * P[m, e]
@@ -325,18 +331,38 @@ class GraphModel:
         sel, r, c = self._algebraic_layout()
         rows, _, inverse, _ = self._pattern()
         n_a = ia.size
+        # Fast path: the algebraic rows are usually linear in the algebraic states with a
+        # Jacobian that depends on the inputs and design only (NUMERICS-PROBE: constant H).
+        # Reuse its LU factorization for this input and verify the result; fall back to
+        # full Newton when the check fails.
+        cached = self._alg_lu
+        if cached is not None and cached[0] == u.tobytes():
+            f = self.residual(x, u, xs)
+            x[ia] -= sla.lu_solve(cached[1], f[ia], check_finite=False)
+            f, scale = self._residual_with_scale(x, u, xs)
+            if np.all(np.abs(f[ia]) <= tol * scale[ia] + 1e-300):
+                return x, f
         for _ in range(max_iter):
             f, (_, _, vals) = self._evaluate(x, u, xs, jacobian=True)
             values = np.bincount(inverse, weights=np.concatenate([vals, np.zeros(self.n_states)]),
                                  minlength=rows.size)
             jaa = np.zeros((n_a, n_a))
             jaa[r, c] = values[sel]
-            try:
-                step = sla.solve(jaa, f[ia], check_finite=True)
-            except (sla.LinAlgError, ValueError) as exc:
-                raise AlgebraicSolveError(
-                    f"{self.graph.name}: algebraic Jacobian singular or non-finite ({exc})"
-                ) from exc
+            if not np.all(np.isfinite(jaa)) or not np.all(np.isfinite(f[ia])):
+                raise AlgebraicSolveError(f"{self.graph.name}: non-finite algebraic residual "
+                                          "or Jacobian")
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", sla.LinAlgWarning)
+                try:
+                    lu = sla.lu_factor(jaa, check_finite=False)
+                    step = sla.lu_solve(lu, f[ia], check_finite=False)
+                except (sla.LinAlgError, sla.LinAlgWarning, ValueError) as exc:
+                    raise AlgebraicSolveError(
+                        f"{self.graph.name}: algebraic Jacobian singular ({exc})"
+                    ) from exc
+            if not np.all(np.isfinite(step)):
+                raise AlgebraicSolveError(f"{self.graph.name}: algebraic Jacobian singular")
+            self._alg_lu = (u.tobytes(), lu)
             x[ia] -= step
             f, scale = self._residual_with_scale(x, u, xs)
             scale = scale[ia]

@@ -6,11 +6,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ccdmpc.closedloop.loop import run_closed_loop
 from ccdmpc.results.figures import plot_run
 from ccdmpc.results.record import ClosedLoopResult
 from ccdmpc.study.evaluate import _composed, build_model
 from ccdmpc.study.manifest import load_simulation_manifest
-from ccdmpc.closedloop.loop import run_closed_loop
 
 SUMMARY_KEYS = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4",
                 "mean_abs_speed_error_mph", "mpc_calls", "mpc_failures", "mpc_compiles",

@@ -22,7 +22,7 @@ PAPER = {
 def run_validation(manifest: Path, out_root: Path, until_s: float | None = None) -> Path:
     """Run the validation manifest and write ``<out_root>/validation.md``."""
     out = out_root / "validation"
-    result = simulate_manifest(manifest, out=out, until_s=until_s, progress=True)
+    simulate_manifest(manifest, out=out, until_s=until_s, progress=True)
     return write_validation_report(out_root, json.loads((out / "metrics.json").read_text()),
                                    manifest)
 

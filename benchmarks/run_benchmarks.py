@@ -1,0 +1,227 @@
+"""Benchmarks of the HEV closed loop (``make bench``): medians over repeated runs.
+
+Writes a Markdown report and a JSON file beside it. Figures are wall-clock times on the
+machine that ran it; nothing here is a test (these machines are noisy).
+
+Measured:
+* per MPC call: linearization; cvxpy parameter update + solve; a bare Clarabel solve of the
+  very same QP data (cvxpy's own problem data handed to Clarabel directly);
+* per evaluation: plant integration, MPC, linearization, objectives;
+* whole closed-loop evaluations of the base design for each phi_1 in {0.5, 1, 2, 3} s;
+* throughput with 1 and 2 worker processes, and peak memory per worker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+BASE = {"dt_s": 1.0, "epsilon": 0.25, "tracking_weight": 100.0}
+
+
+def _setup(dt_s: float = 1.0):
+    from ccdmpc.linearization import linearize
+    from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
+    from ccdmpc.study.evaluate import build_model
+    from problems.hev import BASE_DESIGN
+
+    model, spec = build_model("hev", BASE_DESIGN)
+    u = model.input_nominal.copy()
+    for name, value in spec.initial_inputs.items():
+        u[model.input_names.index(name)] = value
+    xs = model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    settings = MPCSettings(dt_s=dt_s)
+    lin = linearize(model, x, u, xs)
+    alg = choose_model_reduction(lin, dt_s, model.algebraic)
+    return model, spec, settings, x, u, xs, lin, CentralizedMPC(model, spec, settings, alg)
+
+
+def bench_mpc_call(repeats: int) -> dict:
+    """Linearization, cvxpy update+solve, bare Clarabel on the same data."""
+    import clarabel
+    import cvxpy as cp
+
+    from ccdmpc.linearization import linearize
+
+    model, spec, settings, x, u, xs, lin, mpc = _setup()
+    sinks = np.tile(xs, (settings.horizon, 1))
+    ref = np.linspace(0.0, 5.0, settings.horizon + 1)
+    mpc.solve(lin, x, u, ref, sinks, 100.0)  # compile once
+    lin_t, cvx_t, cvx_solver_t, bare_t, bare_solver_t = [], [], [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        lin = linearize(model, x, u, xs)
+        lin_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        plan = mpc.solve(lin, x, u, ref, sinks, 100.0)
+        cvx_t.append(time.perf_counter() - t0)
+        cvx_solver_t.append(plan.solve_s)
+        data, _, _ = mpc.problem.get_problem_data(cp.CLARABEL)
+        dims = data["dims"]
+        cones = []
+        if dims.zero:
+            cones.append(clarabel.ZeroConeT(dims.zero))
+        if dims.nonneg:
+            cones.append(clarabel.NonnegativeConeT(dims.nonneg))
+        for q in dims.soc:
+            cones.append(clarabel.SecondOrderConeT(q))
+        P = data.get("P")
+        import scipy.sparse as sp
+
+        P = sp.triu(P).tocsc() if P is not None else sp.csc_matrix((data["c"].size,) * 2)
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        t0 = time.perf_counter()
+        solver = clarabel.DefaultSolver(P, data["c"], data["A"].tocsc(), data["b"], cones, s)
+        sol = solver.solve()
+        bare_t.append(time.perf_counter() - t0)
+        bare_solver_t.append(sol.solve_time)
+    med = statistics.median
+    return {
+        "qp_variables": int(sum(v.size for v in mpc.problem.variables())),
+        "qp_constraint_rows": int(data["A"].shape[0]),
+        "linearize_ms": 1e3 * med(lin_t),
+        "cvxpy_update_and_solve_ms": 1e3 * med(cvx_t),
+        "cvxpy_solver_only_ms": 1e3 * med(cvx_solver_t),
+        "bare_clarabel_setup_and_solve_ms": 1e3 * med(bare_t),
+        "bare_clarabel_solver_only_ms": 1e3 * med(bare_solver_t),
+        "ratio_cvxpy_over_bare": med(cvx_t) / med(bare_t),
+        "repeats": repeats,
+    }
+
+
+def one_evaluation(args) -> dict:
+    """One closed-loop evaluation (a worker function: top level for spawn)."""
+    dt_s, until_s = args
+    from ccdmpc.closedloop import ClosedLoopSettings, DriveCycle
+    from ccdmpc.mpc import MPCSettings
+    from ccdmpc.study.evaluate import evaluate_design
+    from problems.hev import BASE_DESIGN
+
+    t0 = time.perf_counter()
+    result = evaluate_design("hev", BASE_DESIGN, DriveCycle.builtin("udds"),
+                             MPCSettings(dt_s=dt_s), limits=ClosedLoopSettings(until_s=until_s))
+    m = result.metrics
+    return {"wall_s": time.perf_counter() - t0, "status": result.status,
+            "plant_s": m.get("plant_s"), "mpc_wall_s": m.get("mpc_wall_s"),
+            "linearize_s": m.get("linearize_s"), "objectives_s": m.get("objectives_s"),
+            "mpc_calls": m.get("mpc_calls"), "mpc_failures": m.get("mpc_failures"),
+            "plant_rhs": m.get("plant_rhs"),
+            "mean_abs_speed_error_mph": m.get("mean_abs_speed_error_mph"),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+
+
+def bench_evaluations(dts, until_s, repeats) -> dict:
+    out = {}
+    for dt in dts:
+        runs = [one_evaluation((dt, until_s)) for _ in range(repeats)]
+        keys = [k for k in runs[0] if isinstance(runs[0][k], (int, float))]
+        out[str(dt)] = {k: statistics.median([r[k] for r in runs]) for k in keys}
+        out[str(dt)]["status"] = runs[0]["status"]
+    return out
+
+
+def bench_parallel(until_s: float, n_eval: int) -> dict:
+    res = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            runs = list(pool.map(one_evaluation, [(1.0, until_s)] * n_eval))
+        wall = time.perf_counter() - t0
+        res[workers] = {"wall_s": wall, "evaluations_per_hour": 3600 * n_eval / wall,
+                        "peak_rss_mb_per_worker": max(r["peak_rss_mb"] for r in runs)}
+    res["parallel_efficiency_2"] = res[1]["wall_s"] / (2 * res[2]["wall_s"])
+    return res
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/benchmarks.md")
+    parser.add_argument("--until", type=float, default=None,
+                        help="simulate only this much of UDDS per evaluation (default: all)")
+    parser.add_argument("--repeats", type=int, default=3, help="whole-evaluation repeats")
+    parser.add_argument("--call-repeats", type=int, default=30)
+    parser.add_argument("--parallel-evals", type=int, default=4)
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    report = {"machine": {"python": platform.python_version(), "cpus": __import__("os")
+                          .cpu_count(), "platform": platform.platform()},
+              "until_s": args.until}
+    report["mpc_call"] = bench_mpc_call(args.call_repeats)
+    report["evaluation"] = bench_evaluations((0.5, 1.0, 2.0, 3.0), args.until, args.repeats)
+    par_until = args.until if args.until is not None else 1369.0
+    report["parallel"] = bench_parallel(par_until, args.parallel_evals)
+    report["total_benchmark_s"] = time.perf_counter() - t0
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(report, indent=2) + "\n")
+    out.write_text(render(report))
+    print(out.read_text())
+    return 0
+
+
+def render(r: dict) -> str:
+    c, ev, par = r["mpc_call"], r["evaluation"], r["parallel"]
+    span = "full UDDS (1369 s)" if r["until_s"] is None else f"first {r['until_s']:g} s of UDDS"
+    lines = [
+        "# Benchmarks", "",
+        f"Regenerated by `make bench` ({r['machine']['cpus']} CPUs, Python "
+        f"{r['machine']['python']}); medians; wall-clock on this machine. Evaluations: {span}.",
+        "", "## Per MPC call (base design, phi_1 = 1 s)", "",
+        f"QP: {c['qp_variables']} variables, {c['qp_constraint_rows']} constraint rows.", "",
+        "| step | median |", "|---|---|",
+        f"| linearization | {c['linearize_ms']:.2f} ms |",
+        f"| cvxpy parameter update + solve | {c['cvxpy_update_and_solve_ms']:.2f} ms |",
+        f"| of which Clarabel (reported) | {c['cvxpy_solver_only_ms']:.2f} ms |",
+        f"| bare Clarabel, same QP data (setup + solve) | "
+        f"{c['bare_clarabel_setup_and_solve_ms']:.2f} ms |",
+        f"| **cvxpy path / bare solver** (target <= 1.3) | **{c['ratio_cvxpy_over_bare']:.2f}** |",
+        "", "## Closed-loop evaluations of the base design", "",
+        "| phi_1 (s) | wall (s) | plant (s) | MPC (s) | linearize (s) | objectives (s) | "
+        "MPC calls | failures | plant RHS | mean error (mph) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for dt, e in ev.items():
+        lines.append(f"| {dt} | {e['wall_s']:.1f} | {e['plant_s']:.1f} | {e['mpc_wall_s']:.1f} | "
+                     f"{e['linearize_s']:.2f} | {e['objectives_s']:.1f} | {e['mpc_calls']:.0f} | "
+                     f"{e['mpc_failures']:.0f} | {e['plant_rhs']:.0f} | "
+                     f"{e['mean_abs_speed_error_mph']:.2f} |")
+    e1 = ev.get("1.0", {})
+    if e1:
+        lines += ["", f"Plant / MPC time per evaluation at phi_1 = 1 s: "
+                      f"{e1['plant_s'] / max(e1['mpc_wall_s'], 1e-9):.1f}."]
+    lines += ["", "## Throughput", "", "| workers | wall (s) | evaluations / hour | peak RSS per "
+              "worker (MB) |", "|---|---|---|---|"]
+    for w in (1, 2):
+        p = par[w] if w in par else par[str(w)]
+        lines.append(f"| {w} | {p['wall_s']:.1f} | {p['evaluations_per_hour']:.0f} | "
+                     f"{p['peak_rss_mb_per_worker']:.0f} |")
+    lines += ["", f"Parallel efficiency at 2 workers: {par['parallel_efficiency_2']:.0%} "
+                  "(target >= 90 %).", "",
+              "## Targets", "",
+              "| target | measured |", "|---|---|",
+              f"| UDDS evaluation at phi_1 = 1 s <= 1.8 s | "
+              f"{e1.get('wall_s', float('nan')):.1f} s ({span}) |",
+              f"| cvxpy path <= 1.3 x bare solver | {c['ratio_cvxpy_over_bare']:.2f} |",
+              f"| parallel efficiency >= 90 % | {par['parallel_efficiency_2']:.0%} |",
+              f"| peak memory <= 500 MB per worker | "
+              f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
+              "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""The paper's 42-component hybrid-electric vehicle, declared as data (supplement Tables 1-9).
+
+``build_system(ambient_degC)`` returns the :class:`ccdmpc.graph.SystemBuilder`;
+:mod:`problems.hev.control` holds the controller/objective data (constraints, energy edges,
+mass-flow ties, design-variable order). Decisions: ``problems/hev/ASSUMPTIONS.md``.
+"""
+
+from problems.hev.control import (
+    BASE_DESIGN,
+    DESIGN_VARIABLE_NAMES,
+    ENERGY_EDGES,
+    MASS_FLOW_TIES,
+    POWER_ELECTRONICS,
+    SPEED_STATE,
+    STATE_CONSTRAINTS,
+    WHEEL_RADIUS_M,
+)
+from problems.hev.system import GRAPH_NUMBERS, TABLE_9, build_system
+
+DESCRIPTION = ("Power-split HEV with cooling: the 42 component graphs and 60 connections of "
+               "the supplement (Docimo et al.), 120 states, 16 inputs, 6 design variables")
+
+
+def control_spec():
+    """The :class:`ccdmpc.mpc.ControlSpec` of this problem (see :mod:`problems.hev.spec`).
+
+    Imported lazily: building the model does not need the MPC stack (cvxpy).
+    """
+    from problems.hev.spec import control_spec as _control_spec
+
+    return _control_spec()
+
+
+#: Bounded states shown beside the speed in run figures (paper Fig. 4).
+FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
+                 "planetary_gear.temperature")
+
+__all__ = [
+    "FIGURE_STATES",
+    "BASE_DESIGN",
+    "DESCRIPTION",
+    "DESIGN_VARIABLE_NAMES",
+    "ENERGY_EDGES",
+    "GRAPH_NUMBERS",
+    "MASS_FLOW_TIES",
+    "POWER_ELECTRONICS",
+    "SPEED_STATE",
+    "STATE_CONSTRAINTS",
+    "TABLE_9",
+    "WHEEL_RADIUS_M",
+    "build_system",
+    "control_spec",
+]

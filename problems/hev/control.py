@@ -1,0 +1,99 @@
+"""Controller- and objective-facing data of the HEV problem (main text Sec. V.A).
+
+Plain data only (no solver code). State labels are ``"instance.vertex_name"`` as in
+``GraphModel.state_names``; edges are ``(instance, edge_number)`` as in
+``GraphModel.edge_names`` (``"instance.eN"``). Choices the paper leaves open are marked
+and listed in ``problems/hev/ASSUMPTIONS.md``.
+"""
+
+from __future__ import annotations
+
+from problems.hev import nonlinear as nl
+from problems.hev.system import DESIGN_NAMES, MASS_FLOW_INPUTS
+
+#: Wheel radius, m (supplement Eq. 6: f_w5 = 0.32 x_1).
+WHEEL_RADIUS_M = nl.WHEEL_RADIUS_M
+#: The tracked state: wheel angular velocity, rad/s; vehicle speed = WHEEL_RADIUS_M * omega.
+SPEED_STATE = "wheels.wheel_angular_velocity"
+#: Distance travelled, m (dx/dt = WHEEL_RADIUS_M * omega).
+DISTANCE_STATE = "wheels.distance_traveled"
+#: Internal weight of velocity tracking in J_st (Sec. V.A: "a weighting of 100"); in the
+#: MPC the same weight is the controller design variable phi_3.
+SPEED_TRACKING_WEIGHT = 100.0
+MPS_PER_MPH = 0.44704
+
+
+def vehicle_speed_mps(wheel_angular_velocity: float) -> float:
+    """Vehicle speed, m/s, from the wheel angular velocity, rad/s."""
+    return WHEEL_RADIUS_M * wheel_angular_velocity
+
+
+def wheel_speed_reference(vehicle_speed: float) -> float:
+    """Wheel angular velocity reference, rad/s, for a vehicle speed in m/s."""
+    return vehicle_speed / WHEEL_RADIUS_M
+
+
+_TEMPERATURE_WEIGHT = 1.4e3
+_SOC_WEIGHT = 1.4e5
+
+#: Power electronics whose temperature is constrained to 10-110 degC: the inverter, the
+#: rectifier and all seven DC-DC converters (the nine devices with a thermal vertex and a
+#: duty-cycle input). The thermal combiner (a connector node) is not a device and is not
+#: constrained.
+POWER_ELECTRONICS = ("inverter", "rectifier") + tuple(f"converter_{k}" for k in range(1, 8))
+
+#: State constraints of Sec. V.A: {state label: (lower, upper, internal weight)}.
+#: The planetary-gear bounds are cut from the text; 0-80 degC like the motor and generator
+#: is this project's choice (ASSUMPTIONS.md).
+STATE_CONSTRAINTS: dict[str, tuple[float, float, float]] = {
+    "battery.surface_temperature": (20.0, 40.0, _TEMPERATURE_WEIGHT),
+    "motor.temperature": (0.0, 80.0, _TEMPERATURE_WEIGHT),
+    "generator.temperature": (0.0, 80.0, _TEMPERATURE_WEIGHT),
+    **{f"{pe}.temperature": (10.0, 110.0, _TEMPERATURE_WEIGHT) for pe in POWER_ELECTRONICS},
+    "planetary_gear.temperature": (0.0, 80.0, _TEMPERATURE_WEIGHT),
+    "battery.state_of_charge": (0.3, 0.7, _SOC_WEIGHT),
+}
+
+#: Edges whose energy makes J_en (Sec. V.A): battery edges 4-6 and 8, engine edge 1.
+#: Battery e8 survives connection 1 (it is the dominant edge there). The paper gives no
+#: per-edge weights; Lambda_p = 1 for each is this project's choice.
+ENERGY_EDGES: tuple[tuple[str, int], ...] = (
+    ("battery", 4), ("battery", 5), ("battery", 6), ("battery", 8), ("engine", 1),
+)
+ENERGY_EDGE_WEIGHTS: dict[tuple[str, int], float] = {edge: 1.0 for edge in ENERGY_EDGES}
+
+#: Z_1 u = Z_2 x + offset (supp. Eqs. 7-8, TABLE-AUDIT A12: the air map is affine):
+#: {mass-flow input: (speed state label, offset kg/s, slope kg/s per rad/s)}.
+MASS_FLOW_TIES: dict[str, tuple[str, float, float]] = {
+    name: (f"{machine}.angular_velocity",
+           *(nl.AIR_MASS_FLOW_MAP if kind == "air" else nl.LIQUID_MASS_FLOW_MAP))
+    for name, (machine, _, kind) in MASS_FLOW_INPUTS.items()
+}
+
+#: Plant design variables in theta_c order (theta_c1 .. theta_c6).
+DESIGN_VARIABLE_NAMES: tuple[str, ...] = DESIGN_NAMES
+#: Base design of the validation run (Sec. V.B): theta_c1..5 = 100, theta_c6 = 3.
+BASE_DESIGN: dict[str, float] = dict(zip(DESIGN_NAMES, (100.0, 100.0, 100.0, 100.0, 100.0,
+                                                        3.0), strict=True))
+#: J_size internal weights w_c (Sec. V.A): 1 for the five heat exchangers, 0 for the battery.
+SIZE_WEIGHTS: dict[str, float] = dict(zip(DESIGN_NAMES, (1.0, 1.0, 1.0, 1.0, 1.0, 0.0),
+                                          strict=True))
+
+#: Objective weights and normalisations (Eqs. 4-8, Sec. V.A).
+OBJECTIVE_WEIGHTS = {"state_tracking": 0.5, "state_constraints": 0.5, "energy": 0.5,
+                     "size": 0.5}
+OBJECTIVE_NORMALISATION = {"state_tracking": 1e-7, "state_constraints": 1e-10,
+                           "energy": 1e-7, "size": 1e-1}
+
+#: Controller design variables (Sec. V.A) and the base controller (Sec. V.B).
+CONTROLLER_DESIGN_CHOICES: dict[str, tuple[float, ...]] = {
+    "time_step_s": (0.5, 1.0, 2.0, 3.0),
+    "input_band_epsilon": (0.2, 0.25, 0.3, 0.35, 0.4),
+    "speed_tracking_weight": (10.0, 25.0, 50.0) + tuple(float(v) for v in range(100, 1001, 100))
+    + (1500.0, 2000.0, 3000.0, 5000.0, 10000.0, 50000.0, 100000.0),
+}
+BASE_CONTROLLER = {"time_step_s": 1.0, "input_band_epsilon": 0.25,
+                   "speed_tracking_weight": 100.0}
+#: MPC horizon N_p and the number of computed inputs applied before re-solving (Sec. V.A).
+HORIZON_STEPS = 4
+INPUTS_APPLIED_PER_SOLVE = 2

@@ -1,0 +1,254 @@
+"""Nonlinear parameters of the HEV model (supplement Figs. 2 and 4, Eqs. 1-10).
+
+Every curve the paper shows only as a figure is kept as data in ``problems/hev/data/*.csv``
+(sources in ``data/README.md``) and interpolated with a shape-preserving cubic (PCHIP), so
+that values *and* analytic derivatives are smooth (C^1) and monotone between breakpoints.
+The :class:`ccdmpc.graph.Nonlinear` factories at the bottom are what
+:mod:`problems.hev.components` attaches to vertices and edges.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ccdmpc.graph import Nonlinear
+from ccdmpc.graph.nonlinear import offset_sigmoid, offset_sigmoid_derivative
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+#: Cells in series in the pack (supplement Sec. II.A).
+CELLS_IN_SERIES = 76
+#: Charge of one string of 76 cells, C (Table 1: c_1 = 1.368e6 C * V_oc), i.e. 5 Ah per cell.
+STRING_CHARGE_C = 1.368e6
+#: Wheel radius, m (f_w5 = 0.32 x_1, supplement Eq. 6).
+WHEEL_RADIUS_M = 0.32
+
+#: Supplement Eq. (7): air mass flow m_a = 0.0139 + 0.0137 omega, kg/s (offset, slope).
+AIR_MASS_FLOW_MAP = (0.0139, 0.0137)
+#: Supplement Eq. (8): liquid mass flow m_l = 0.0040 omega, kg/s (offset, slope).
+LIQUID_MASS_FLOW_MAP = (0.0, 0.0040)
+#: Supplement Eq. (9): wheel-and-chassis inertia factor f_1 = 187 + 0.591 theta_c6 (offset, slope).
+F1_INERTIA = (187.0, 0.591)
+#: Supplement Eq. (10): vehicle-mass factor f_2 = 1808 + 5.776 theta_c6 (offset, slope).
+F2_MASS = (1808.0, 5.776)
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+
+#: Supplement Eq. (2): f_sig(x) = 2 / (1 + exp(-x)) - 1 (= tanh(x / 2)), and its derivative.
+f_sig = offset_sigmoid
+f_sig_derivative = offset_sigmoid_derivative
+
+
+def read_table(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Read a two-column CSV from ``problems/hev/data`` (header row, then numbers)."""
+    with open(DATA_DIR / name, newline="") as handle:
+        rows = list(csv.reader(handle))
+    data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+    return data[:, 0].copy(), data[:, 1].copy()
+
+
+class SmoothTable:
+    """A 1-D table interpolated by PCHIP, constant (slope 0) outside its breakpoints.
+
+    PCHIP keeps the data's monotonicity (no overshoot between breakpoints) and is C^1, so
+    the derivative is continuous inside the table. Outside, the value is clamped to the end
+    value and the derivative is 0 (continuous too when the table ends flat, as the engine
+    table does; the OCV table does not, see :func:`open_circuit_voltage`).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Strictly increasing breakpoints and values.
+    """
+
+    def __init__(self, x, y) -> None:
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        self._f = PchipInterpolator(self.x, self.y, extrapolate=False)
+        self._df = self._f.derivative()
+        self.lower, self.upper = float(self.x[0]), float(self.x[-1])
+
+    def __call__(self, x: float) -> float:
+        if x <= self.lower:
+            return float(self.y[0])
+        if x >= self.upper:
+            return float(self.y[-1])
+        return float(self._f(x))
+
+    def derivative(self, x: float) -> float:
+        """d(value)/dx; 0 outside the table."""
+        if x < self.lower or x > self.upper:
+            return 0.0
+        return float(self._df(x))
+
+
+# -- battery open-circuit voltage (supplement Fig. 2) ---------------------------------------
+_SOC, _OCV = read_table("ocv_lipo_4v2_cell.csv")
+OCV_TABLE = SmoothTable(_SOC, _OCV)
+
+
+def open_circuit_voltage(soc: float) -> float:
+    """Open-circuit voltage of one cell, V, as a function of SOC (clamped to [0, 1])."""
+    return OCV_TABLE(soc)
+
+
+def open_circuit_voltage_derivative(soc: float) -> float:
+    """d V_oc / d SOC, V (0 outside [0, 1])."""
+    return OCV_TABLE.derivative(soc)
+
+
+# -- engine torque (supplement Fig. 4) -------------------------------------------------------
+_RPM, _TORQUE = read_table("engine_torque_envelope_2zr_fxe.csv")
+ENGINE_ENVELOPE = SmoothTable(_RPM * RPM_TO_RAD_S, _TORQUE)
+
+
+def engine_torque(throttle: float, omega: float) -> float:
+    """tau_e = throttle * envelope(omega), N*m (omega in rad/s).
+
+    Zero at and below 500 rpm (no self-start, no reverse running; the generator cranks the
+    engine), full-throttle envelope of a 2ZR-FXE-class 1.8 L Atkinson engine up to
+    5200 rpm, falling to zero at 6000 rpm (fuel cut). Linear in the throttle; an unfuelled
+    engine (throttle 0) gives no torque.
+    """
+    return throttle * ENGINE_ENVELOPE(omega)
+
+
+def engine_torque_gradient(throttle: float, omega: float) -> tuple[float, float]:
+    """(d tau_e / d throttle, d tau_e / d omega)."""
+    return ENGINE_ENVELOPE(omega), throttle * ENGINE_ENVELOPE.derivative(omega)
+
+
+# -- mass-flow maps (supplement Eqs. 7-8) ----------------------------------------------------
+def air_mass_flow(omega: float) -> float:
+    """Fan air mass flow, kg/s, from fan speed omega in rad/s (supplement Eq. 7)."""
+    return AIR_MASS_FLOW_MAP[0] + AIR_MASS_FLOW_MAP[1] * omega
+
+
+def liquid_mass_flow(omega: float) -> float:
+    """Pump coolant mass flow, kg/s, from pump speed omega in rad/s (supplement Eq. 8)."""
+    return LIQUID_MASS_FLOW_MAP[0] + LIQUID_MASS_FLOW_MAP[1] * omega
+
+
+# -- vehicle scaling with the battery size (supplement Eqs. 9-10) --------------------------
+def f1_inertia(theta_c6: float) -> float:
+    """Equivalent wheel inertia factor f_1 = 187 + 0.591 theta_c6 (times 1 kg m^2)."""
+    return F1_INERTIA[0] + F1_INERTIA[1] * theta_c6
+
+
+def f2_mass(theta_c6: float) -> float:
+    """Vehicle mass factor f_2 = 1808 + 5.776 theta_c6 (kg)."""
+    return F2_MASS[0] + F2_MASS[1] * theta_c6
+
+
+# -- road grade theta_g(x_2) (supplement Eqs. 3-4) -------------------------------------------
+@dataclass(frozen=True)
+class RoadGrade:
+    """Road grade theta_g, rad, as a function of distance travelled, m.
+
+    The paper's runs (UDDS) have zero grade, which :data:`FLAT_ROAD` gives; the cos/sin
+    structure of Eqs. (3)-(4) is kept so that a graded road only needs another instance.
+    """
+
+    name: str = "flat"
+
+    def __call__(self, distance: float) -> float:
+        return 0.0
+
+    def derivative(self, distance: float) -> float:
+        """d theta_g / d distance, rad/m."""
+        return 0.0
+
+
+FLAT_ROAD = RoadGrade()
+
+
+# -- Nonlinear factories ---------------------------------------------------------------------
+def battery_soc_capacitance() -> Nonlinear:
+    """Table 1, battery vertex 1 (type 3): c_1(SOC) = 1.368e6 C * V_oc(SOC)."""
+    return Nonlinear(
+        name="1.368e6 * V_oc(soc)",
+        function=lambda s: STRING_CHARGE_C * open_circuit_voltage(s),
+        gradient=lambda s: (STRING_CHARGE_C * open_circuit_voltage_derivative(s),),
+        arguments=("self",),
+    )
+
+
+def battery_source_alpha() -> Nonlinear:
+    """Table 2, battery edge 1 (type 2, tail = SOC): alpha = 76 * V_oc(SOC)."""
+    return Nonlinear(
+        name="76 * V_oc(soc)",
+        function=lambda s: CELLS_IN_SERIES * open_circuit_voltage(s),
+        gradient=lambda s: (CELLS_IN_SERIES * open_circuit_voltage_derivative(s),),
+        arguments=("tail",),
+    )
+
+
+def engine_torque_alpha(slot: str = "throttle") -> Nonlinear:
+    """Table 4, engine edge 1 (type 2, head = engine speed): alpha = tau_e(throttle, omega)."""
+    return Nonlinear(
+        name="tau_e(throttle, omega)",
+        function=engine_torque,
+        gradient=engine_torque_gradient,
+        arguments=(f"input:{slot}", "head"),
+    )
+
+
+def aero_drag_alpha() -> Nonlinear:
+    """Supplement Eq. (1), wheels edge 2 (type 6): f_w1 = 0.0105 f_sig(x_tail)."""
+    return Nonlinear(
+        name="0.0105 * f_sig(omega)",
+        function=lambda w: 0.0105 * f_sig(w),
+        gradient=lambda w: (0.0105 * f_sig_derivative(w),),
+        arguments=("tail",),
+    )
+
+
+def rolling_resistance_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
+    """Supplement Eq. (3), wheels edge 3 (type 1): f_w2 = 0.0178 cos(theta_g(x_2)) f_sig(x_tail)."""
+
+    def value(w: float, d: float) -> float:
+        return 0.0178 * math.cos(grade(d)) * f_sig(w)
+
+    def gradient(w: float, d: float) -> tuple[float, float]:
+        th = grade(d)
+        return (0.0178 * math.cos(th) * f_sig_derivative(w),
+                -0.0178 * math.sin(th) * grade.derivative(d) * f_sig(w))
+
+    return Nonlinear("0.0178 * cos(theta_g(x2)) * f_sig(omega)", value, gradient,
+                     ("tail", "vertex:2"))
+
+
+def road_grade_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
+    """Supplement Eq. (4), wheels edge 4 (type 1): f_w3 = 3.14 sin(theta_g(x_2)) (0 if flat)."""
+    return Nonlinear(
+        name="3.14 * sin(theta_g(x2))",
+        function=lambda d: 3.14 * math.sin(grade(d)),
+        gradient=lambda d: (3.14 * math.cos(grade(d)) * grade.derivative(d),),
+        arguments=("vertex:2",),
+    )
+
+
+def brake_alpha() -> Nonlinear:
+    """Supplement Eq. (5), wheels edge 5 (type 7, u = brake): f_w4 = 3840 f_sig(x_tail)."""
+    return Nonlinear(
+        name="3840 * f_sig(omega)",
+        function=lambda w: 3840.0 * f_sig(w),
+        gradient=lambda w: (3840.0 * f_sig_derivative(w),),
+        arguments=("tail",),
+    )
+
+
+def distance_alpha() -> Nonlinear:
+    """Supplement Eq. (6), wheels edge 6 (type 2): f_w5 = 0.32 x_1 (x_1 = wheel speed)."""
+    return Nonlinear(
+        name="0.32 * omega",
+        function=lambda w: WHEEL_RADIUS_M * w,
+        gradient=lambda w: (WHEEL_RADIUS_M,),
+        arguments=("vertex:1",),
+    )

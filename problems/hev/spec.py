@@ -1,0 +1,38 @@
+"""The HEV's :class:`ccdmpc.mpc.ControlSpec`, built from :mod:`problems.hev.control`."""
+
+from __future__ import annotations
+
+from ccdmpc.mpc.spec import ControlSpec, InputTie, StateBound, TrackedState
+from problems.hev import control
+
+#: Bounded states shown in the validation figure (paper Fig. 4: SOC, battery and planetary
+#: gear temperatures).
+FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
+                 "planetary_gear.temperature")
+
+_NAMES = {
+    "battery.surface_temperature": "battery surface temperature",
+    "motor.temperature": "motor temperature",
+    "generator.temperature": "generator temperature",
+    "planetary_gear.temperature": "planetary gear temperature",
+    "battery.state_of_charge": "SOC",
+}
+
+
+def control_spec() -> ControlSpec:
+    """Tracked wheel speed, the Sec. V.A soft bounds, mass-flow ties, J_en edges, w_c."""
+    bounds = tuple(
+        StateBound(label, lo, hi, weight, _NAMES.get(label, label.replace(".", " ")))
+        for label, (lo, hi, weight) in control.STATE_CONSTRAINTS.items()
+    )
+    ties = tuple(InputTie(name, state, offset, slope)
+                 for name, (state, offset, slope) in control.MASS_FLOW_TIES.items())
+    return ControlSpec(
+        tracked=TrackedState(control.SPEED_STATE, 1.0 / control.WHEEL_RADIUS_M,
+                             control.SPEED_TRACKING_WEIGHT),
+        bounds=bounds,
+        ties=ties,
+        energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
+        size_weights=dict(control.SIZE_WEIGHTS),
+        initial_inputs={name: offset for name, (_, offset, _) in control.MASS_FLOW_TIES.items()},
+    )
