@@ -13,10 +13,12 @@ from pathlib import Path
 
 from ccdmpc.closedloop.cycle import CycleError
 from ccdmpc.graph.errors import ModelDeclarationError
+from ccdmpc.study.executors import ExecutionError
 from ccdmpc.study.manifest import ManifestError
 from ccdmpc.study.problem_loader import ProblemError
+from ccdmpc.study.store import StoreError
 
-USER_ERRORS = (ManifestError, CycleError, ProblemError, ModelDeclarationError)
+USER_ERRORS = (ManifestError, CycleError, ProblemError, ModelDeclarationError, StoreError)
 
 
 class OutputError(ValueError):
@@ -58,6 +60,30 @@ def _cmd_run_main(args) -> int:
     return 0
 
 
+def _cmd_optimize(args) -> int:
+    from ccdmpc.study.optimize import run_study
+
+    if args.workers is not None and args.workers < 1:
+        raise OutputError(f"--workers must be >= 1, got {args.workers}")
+    run_study(args.manifest, resume=args.resume, workers=args.workers, store_path=args.store,
+              progress=not args.quiet)
+    return 0
+
+
+def _cmd_tables(args) -> int:
+    from ccdmpc.results.tables import write_tables
+
+    out = ensure_writable(args.out)
+    for path in write_tables(args.store, out, names=_study_names(args)):
+        print(f"wrote {path}")
+    return 0
+
+
+def _study_names(args) -> dict:
+    return {role: getattr(args, role) for role in
+            ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj")}
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ccdmpc`` command."""
     parser = argparse.ArgumentParser(prog="ccdmpc", description=__doc__.splitlines()[0])
@@ -76,6 +102,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
 
+    p = sub.add_parser("optimize", help="run (or resume) a co-design study from a manifest")
+    p.add_argument("manifest")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study of this name in the store (after a crash or kill)")
+    p.add_argument("--workers", type=int, help="evaluations at a time (overrides the manifest)")
+    p.add_argument("--store", help="SQLite store file (overrides the manifest)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("tables", help="Tables 3-5 and Figures 7a/7b/Pareto from the store")
+    p.add_argument("--store", default="results/studies.sqlite")
+    p.add_argument("--out", default="results", help="writes OUT/tables and OUT/figures")
+    for role in ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj"):
+        p.add_argument(f"--{role.replace('_', '-')}", dest=role, default=role,
+                       help=f"name of the {role.replace('_', '-')} study (default {role})")
+    p.set_defaults(func=_cmd_tables)
+
     p = sub.add_parser("run-main", help="the main job: the Section V.B validation")
     p.add_argument("--manifest", default="experiments/validate_base.toml")
     p.add_argument("--out", default="results")
@@ -93,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     except (*USER_ERRORS, OutputError) as exc:
         print(f"ccdmpc: error: {exc}", file=sys.stderr)
         return 2
+    except ExecutionError as exc:
+        print(f"ccdmpc: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("ccdmpc: interrupted", file=sys.stderr)
         return 130

@@ -99,6 +99,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     counters = {"mpc_calls": 0, "mpc_failures": 0, "mpc_compiles": 0, "plant_rhs": 0,
                 "plant_jac": 0}
     times, states, applied = [0.0], [], []
+    failure_statuses: dict[str, int] = {}
     status, reason = "ok", ""
 
     def power_of(x_full, u_now, t_now):
@@ -151,6 +152,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
             last_plan, last_plan_used = plan, mpc_settings.inputs_applied
         else:
             counters["mpc_failures"] += 1
+            failure_statuses[plan.status] = failure_statuses.get(plan.status, 0) + 1
             if (loop_settings.max_mpc_failures is not None
                     and counters["mpc_failures"] > loop_settings.max_mpc_failures):
                 status, reason = "failed", f"more than {loop_settings.max_mpc_failures} MPC " \
@@ -216,6 +218,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                                 for b, v in zip(spec.bounds, acc.max_violation, strict=True)}
     metrics["simulated_s"] = float(t)
     metrics.update(counters)
+    metrics["mpc_failure_statuses"] = failure_statuses
     metrics["prediction_dynamic_states"] = int((~mpc.prediction_algebraic).sum())
     metrics.update(timings)
     metrics["wall_s"] = time.perf_counter() - wall0

@@ -115,3 +115,55 @@ class PiecewiseLinearTable:
             return 0.0
         i = int(np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, self._slopes.size - 1))
         return float(self._slopes[i])
+
+
+class SmoothTable:
+    """A 1-D table interpolated by PCHIP, constant (slope 0) outside its breakpoints.
+
+    PCHIP keeps the data's monotonicity (no overshoot between breakpoints) and is C^1 inside
+    the table. The piecewise-cubic coefficients come from :class:`scipy.interpolate.
+    PchipInterpolator`; scalar evaluation is plain Python (bisection and Horner), about 20x
+    faster than calling the scipy object on a scalar, which matters inside every
+    right-hand-side evaluation.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Strictly increasing breakpoints and values.
+    """
+
+    def __init__(self, x, y) -> None:
+        from scipy.interpolate import PchipInterpolator
+
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        if self.x.ndim != 1 or self.x.shape != self.y.shape or self.x.size < 2:
+            raise ValueError("table needs two 1-D arrays of equal length >= 2")
+        if np.any(np.diff(self.x) <= 0):
+            raise ValueError("table breakpoints must be strictly increasing")
+        spline = PchipInterpolator(self.x, self.y, extrapolate=False)
+        self._coef = spline.c.T.tolist()  # per interval: c3, c2, c1, c0
+        self._breaks = self.x.tolist()
+        self.lower, self.upper = self._breaks[0], self._breaks[-1]
+        self._first, self._last = float(self.y[0]), float(self.y[-1])
+
+    def _interval(self, x: float) -> tuple[float, list]:
+        from bisect import bisect_right
+
+        i = min(max(bisect_right(self._breaks, x) - 1, 0), len(self._coef) - 1)
+        return x - self._breaks[i], self._coef[i]
+
+    def __call__(self, x: float) -> float:
+        if x <= self.lower:
+            return self._first
+        if x >= self.upper:
+            return self._last
+        dx, c = self._interval(x)
+        return ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
+
+    def derivative(self, x: float) -> float:
+        """d(value)/dx; 0 outside the table."""
+        if x < self.lower or x > self.upper:
+            return 0.0
+        dx, c = self._interval(x)
+        return (3.0 * c[0] * dx + 2.0 * c[1]) * dx + c[2]

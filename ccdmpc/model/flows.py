@@ -3,8 +3,11 @@
 For each edge the flow is ``y = a * P(t, h, u)`` with ``a = psi * alpha``. A type-2
 vertex's balance ``c x dx/dt = -M y`` is divided by its own state (READING-NOTES item 7),
 so the kernels also give ``P / t`` (mode 1, the edge's tail is that vertex) and ``P / h``
-(mode 2, the head is). Every kernel returns the value and its partial derivatives with
-respect to ``t``, ``h`` and ``u``, stacked as arrays of shape ``(3 modes, n_edges)``.
+(mode 2, the head is), in closed form (no numerical division, so states may be zero).
+
+Every type is one polynomial ``P = U (k1 t + k2 h + k3 t h + k4 t^2 + k6 t^3)`` with
+``U = u`` for types 7-8 and 1 otherwise; the coefficient arrays ``k`` are fixed per edge,
+so one evaluation is a handful of whole-array operations whatever the mix of types.
 """
 
 from __future__ import annotations
@@ -29,74 +32,44 @@ class FlowKernel:
 
     def __init__(self, types: np.ndarray) -> None:
         self.types = np.asarray(types, dtype=int)
-        self.index = {k: np.flatnonzero(self.types == k) for k in range(1, 9)}
-        self.present = [k for k in range(1, 9) if self.index[k].size]
-        n = self.types.size
-        # parts that do not depend on the state: computed once
-        self._P = np.zeros((3, n))
-        self._dT = np.zeros((3, n))
-        self._dH = np.zeros((3, n))
-        self._dU = np.zeros((3, n))
-        const = {
-            1: [(self._P, 1), (self._dT, 0)],
-            2: [(self._P, 2), (self._dH, 0)],
-            3: [(self._dH, 1), (self._dT, 2)],
-            4: [(self._dT, 1)],
-            5: [(self._dT, 0)],
-            7: [(self._dU, 1)],
-        }
-        for k, entries in const.items():
-            for arr, row in entries:
-                arr[row, self.index[k]] = 1.0
-        self._dH[0, self.index[5]] = -1.0
+        ty = self.types
 
-    def evaluate(self, t: np.ndarray, h: np.ndarray, u: np.ndarray):
-        """Return ``P, dP/dt, dP/dh, dP/du``, each of shape ``(3, n_edges)``."""
-        P, dT, dH, dU = self._P.copy(), self._dT.copy(), self._dH.copy(), self._dU.copy()
-        ix = self.index
-        for k in self.present:
-            i = ix[k]
-            ti = t[i]
-            if k == 1:
-                P[0, i] = ti
-            elif k == 2:
-                P[0, i] = h[i]
-            elif k == 3:
-                hi = h[i]
-                P[0, i] = ti * hi
-                dT[0, i] = hi
-                dH[0, i] = ti
-                P[1, i] = hi
-                P[2, i] = ti
-            elif k == 4:
-                P[0, i] = ti * ti
-                dT[0, i] = 2.0 * ti
-                P[1, i] = ti
-            elif k == 5:
-                P[0, i] = ti - h[i]
-            elif k == 6:
-                t2 = ti * ti
-                P[0, i] = t2 * ti
-                dT[0, i] = 3.0 * t2
-                P[1, i] = t2
-                dT[1, i] = 2.0 * ti
-            elif k == 7:
-                ui = u[i]
-                P[0, i] = ui * ti
-                dT[0, i] = ui
-                dU[0, i] = ti
-                P[1, i] = ui
-            else:  # 8
-                ui, hi = u[i], h[i]
-                uh, ut = ui * hi, ui * ti
-                P[0, i] = uh * ti
-                dT[0, i] = uh
-                dH[0, i] = ut
-                dU[0, i] = ti * hi
-                P[1, i] = uh
-                dH[1, i] = ui
-                dU[1, i] = hi
-                P[2, i] = ut
-                dT[2, i] = ui
-                dU[2, i] = ti
+        def has(*ks):
+            return np.isin(ty, ks).astype(float)
+
+        self.k_t = has(1, 5, 7)  # linear in the tail state
+        self.k_h = has(2) - has(5)  # linear in the head state (type 5: -h)
+        self.k_th = has(3, 8)  # bilinear
+        self.k_tt = has(4)
+        self.k_ttt = has(6)
+        self.uses_u = has(7, 8).astype(bool)
+        # closed forms of P / t (mode 1) and P / h (mode 2); U multiplies each
+        self.d1_1 = has(1, 7)  # constant part of P/t
+        self.d1_h = has(3, 8)
+        self.d1_t = has(4)
+        self.d1_tt = has(6)
+        self.d2_1 = has(2)
+        self.d2_t = has(3, 8)
+
+    def evaluate(self, t: np.ndarray, h: np.ndarray, u: np.ndarray, derivatives: bool = True):
+        """Return ``P, dP/dt, dP/dh, dP/du``, each of shape ``(3, n_edges)``.
+
+        With ``derivatives=False`` only ``P`` is computed (the others are ``None``).
+        """
+        U = np.where(self.uses_u, u, 1.0)
+        th, tt = t * h, t * t
+        core0 = self.k_t * t + self.k_h * h + self.k_th * th + self.k_tt * tt + \
+            self.k_ttt * tt * t
+        core1 = self.d1_1 + self.d1_h * h + self.d1_t * t + self.d1_tt * tt
+        core2 = self.d2_1 + self.d2_t * t
+        P = np.stack([U * core0, U * core1, U * core2])
+        if not derivatives:
+            return P, None, None, None
+        dT = np.stack([U * (self.k_t + self.k_th * h + 2.0 * self.k_tt * t
+                            + 3.0 * self.k_ttt * tt),
+                       U * (self.d1_t + 2.0 * self.d1_tt * t),
+                       U * self.d2_t])
+        dH = np.stack([U * (self.k_h + self.k_th * t), U * self.d1_h, np.zeros_like(t)])
+        du = self.uses_u.astype(float)
+        dU = np.stack([du * core0, du * core1, du * core2])
         return P, dT, dH, dU

@@ -122,6 +122,8 @@ class GraphModel:
                 kinds = np.array([k == "input" for k, _ in e.alpha_arguments], dtype=bool)
                 idx = np.array([i for _, i in e.alpha_arguments], dtype=int)
                 self._nonlinear_edges.append((j, e.alpha, kinds, idx))
+        self._nonlinear_edges_py = [(j, p, k.tolist(), i.tolist())
+                                    for j, p, k, i in self._nonlinear_edges]
         self._kernel = FlowKernel(self.edge_types)
 
     def _build_contributions(self) -> None:
@@ -187,8 +189,11 @@ class GraphModel:
     def _alphas(self, z: np.ndarray, u: np.ndarray, gradients: bool = True):
         alpha = self._alpha_base.copy()
         grads = []
-        for j, param, is_input, idx in self._nonlinear_edges:
-            args = [u[i] if inp else z[i] for inp, i in zip(is_input, idx, strict=True)]
+        if not self._nonlinear_edges:
+            return alpha, grads
+        zl, ul = z.tolist(), u.tolist()  # Python floats: fast scalar math in the functions
+        for j, param, is_input, idx in self._nonlinear_edges_py:
+            args = [ul[i] if inp else zl[i] for inp, i in zip(is_input, idx, strict=True)]
             if gradients:
                 value, grad = param.value_and_gradient(*args)
                 grads.append(grad)
@@ -216,7 +221,8 @@ class GraphModel:
         z = np.concatenate([x, xs])
         alpha, _ = self._alphas(z, u, gradients=False)
         uu = self._edge_inputs(u)
-        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
+        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
+                                      derivatives=False)
         return alpha * self.psi * P[FULL]
 
     def residual(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
@@ -264,7 +270,8 @@ class GraphModel:
         alpha, grads = self._alphas(z, u, gradients=jacobian)
         a = alpha * self.psi
         uu = self._edge_inputs(u)
-        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu)
+        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
+                                              derivatives=jacobian)
         e, m = self._c_edges, self._c_modes
         w = self._c_signs * a[e]
         f = np.bincount(self._c_rows, weights=w * P[m, e], minlength=self.n_states)
@@ -303,7 +310,8 @@ class GraphModel:
         """Residual and, per row, the sum of the magnitudes of its terms."""
         z = np.concatenate([x, xs])
         alpha, _ = self._alphas(z, u, gradients=False)
-        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], self._edge_inputs(u))
+        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], self._edge_inputs(u),
+                                      derivatives=False)
         e, m = self._c_edges, self._c_modes
         terms = self._c_signs * alpha[e] * self.psi[e] * P[m, e]
         f = np.bincount(self._c_rows, weights=terms, minlength=self.n_states)

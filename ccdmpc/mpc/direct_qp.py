@@ -144,6 +144,14 @@ def solve_direct(mpc: CentralizedMPC, lin: LinearModel, x_now, u_last, reference
                     P[ui(k, j), ui(k, j - 1)] -= w
                     P[ui(k, j - 1), ui(k, j)] -= w
     constant = rho * float(np.sum((np.asarray(u_last) / mpc.input_range) ** 2)) if rho else 0.0
+    effort = settings.input_effort_weight
+    if effort > 0:
+        for k in mpc.free_inputs:
+            w = 2.0 * effort / mpc.input_range[k] ** 2
+            for j in range(N):
+                P[ui(k, j), ui(k, j)] += w
+                q[ui(k, j)] += -w * model.input_lower[k]
+            constant += N * effort * (model.input_lower[k] / mpc.input_range[k]) ** 2
 
     A_all = sp.vstack([A_eq, G]).tocsc()
     b_all = np.concatenate([b_eq, h])

@@ -148,6 +148,12 @@ class CentralizedMPC:
             previous = cp.hstack([cp.reshape(self.p_ulast, (m, 1), order="F"), U[:, : N - 1]])
             objective = objective + self.settings.input_change_weight * cp.sum_squares(
                 cp.multiply(scale, U - previous))
+        if self.settings.input_effort_weight > 0 and self.free_inputs.size:
+            k = self.free_inputs
+            lower = self.model.input_lower[k][:, None]
+            scale = (1.0 / self.input_range[k])[:, None]
+            objective = objective + self.settings.input_effort_weight * cp.sum_squares(
+                cp.multiply(scale, U[k, :] - lower))
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         if not self.problem.is_dpp():
             raise RuntimeError("MPC problem is not DPP")

@@ -31,6 +31,10 @@ class MPCSettings:
     input_change_weight : float
         Penalty on squared input changes, each normalized by its range (makes the optimum
         unique; the paper has none: 0 reproduces it literally).
+    input_effort_weight : float
+        Penalty on ``((u - u_min) / (u_max - u_min))^2`` of the free inputs: breaks the tie
+        between, e.g., driving the motor and braking at the same time, which the paper's
+        cost (speed tracking and soft bounds only) leaves open. 0 reproduces the paper.
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     reduction : {"eigen", "none"}
@@ -45,6 +49,7 @@ class MPCSettings:
     inputs_applied: int = 2
     band: str = "additive"
     input_change_weight: float = 1e-3
+    input_effort_weight: float = 1e-2
     solver: str = "CLARABEL"
     reduction: str = "eigen"
 
@@ -67,6 +72,8 @@ class MPCSettings:
             raise ValueError(f"reduction must be one of {REDUCTIONS}, got {self.reduction!r}")
         if not self.input_change_weight >= 0:
             raise ValueError("input_change_weight must be >= 0")
+        if not self.input_effort_weight >= 0:
+            raise ValueError("input_effort_weight must be >= 0")
         import cvxpy as cp
 
         if self.solver not in cp.installed_solvers():

@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ccdmpc.graph import Nonlinear
-from ccdmpc.graph.nonlinear import offset_sigmoid, offset_sigmoid_derivative
+from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -51,41 +50,6 @@ def read_table(name: str) -> tuple[np.ndarray, np.ndarray]:
         rows = list(csv.reader(handle))
     data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
     return data[:, 0].copy(), data[:, 1].copy()
-
-
-class SmoothTable:
-    """A 1-D table interpolated by PCHIP, constant (slope 0) outside its breakpoints.
-
-    PCHIP keeps the data's monotonicity (no overshoot between breakpoints) and is C^1, so
-    the derivative is continuous inside the table. Outside, the value is clamped to the end
-    value and the derivative is 0 (continuous too when the table ends flat, as the engine
-    table does; the OCV table does not, see :func:`open_circuit_voltage`).
-
-    Parameters
-    ----------
-    x, y : array_like
-        Strictly increasing breakpoints and values.
-    """
-
-    def __init__(self, x, y) -> None:
-        self.x = np.asarray(x, dtype=float)
-        self.y = np.asarray(y, dtype=float)
-        self._f = PchipInterpolator(self.x, self.y, extrapolate=False)
-        self._df = self._f.derivative()
-        self.lower, self.upper = float(self.x[0]), float(self.x[-1])
-
-    def __call__(self, x: float) -> float:
-        if x <= self.lower:
-            return float(self.y[0])
-        if x >= self.upper:
-            return float(self.y[-1])
-        return float(self._f(x))
-
-    def derivative(self, x: float) -> float:
-        """d(value)/dx; 0 outside the table."""
-        if x < self.lower or x > self.upper:
-            return 0.0
-        return float(self._df(x))
 
 
 # -- battery open-circuit voltage (supplement Fig. 2) ---------------------------------------
