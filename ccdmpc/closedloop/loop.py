@@ -219,6 +219,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     metrics["simulated_s"] = float(t)
     metrics.update(counters)
     metrics["mpc_failure_statuses"] = failure_statuses
+    metrics["mpc_retries"] = mpc.retries
     metrics["prediction_dynamic_states"] = int((~mpc.prediction_algebraic).sum())
     metrics.update(timings)
     metrics["wall_s"] = time.perf_counter() - wall0

@@ -3,7 +3,7 @@
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 from ccdmpc.mpc.reduction import choose_model_reduction
 from ccdmpc.mpc.settings import MPCSettings
-from ccdmpc.mpc.spec import ControlSpec, InputTie, StateBound, TrackedState
+from ccdmpc.mpc.spec import ControlSpec, InputTie, RegulatedState, StateBound, TrackedState
 
 __all__ = [
     "CentralizedMPC",
@@ -11,6 +11,7 @@ __all__ = [
     "InputTie",
     "MPCPlan",
     "MPCSettings",
+    "RegulatedState",
     "StateBound",
     "TrackedState",
     "choose_model_reduction",

@@ -143,15 +143,22 @@ def solve_direct(mpc: CentralizedMPC, lin: LinearModel, x_now, u_last, reference
                     P[ui(k, j - 1), ui(k, j - 1)] += w
                     P[ui(k, j), ui(k, j - 1)] -= w
                     P[ui(k, j - 1), ui(k, j)] -= w
+    for r_idx, reg in zip(mpc.regulated, spec.regulated, strict=True):
+        for j in range(N + 1):
+            col = xi(r_idx, j)
+            P[col, col] += 2.0 * reg.weight
+            q[col] += -2.0 * reg.weight * reg.reference
+    constant_reg = sum(reg.weight * reg.reference ** 2 * (N + 1) for reg in spec.regulated)
     constant = rho * float(np.sum((np.asarray(u_last) / mpc.input_range) ** 2)) if rho else 0.0
     effort = settings.input_effort_weight
     if effort > 0:
-        for k in mpc.free_inputs:
-            w = 2.0 * effort / mpc.input_range[k] ** 2
+        for k in np.flatnonzero(mpc.effort > 0):
+            w = 2.0 * effort * mpc.effort[k] / mpc.input_range[k] ** 2
             for j in range(N):
                 P[ui(k, j), ui(k, j)] += w
                 q[ui(k, j)] += -w * model.input_lower[k]
-            constant += N * effort * (model.input_lower[k] / mpc.input_range[k]) ** 2
+            constant += N * effort * mpc.effort[k] * (model.input_lower[k]
+                                                      / mpc.input_range[k]) ** 2
 
     A_all = sp.vstack([A_eq, G]).tocsc()
     b_all = np.concatenate([b_eq, h])
@@ -166,4 +173,4 @@ def solve_direct(mpc: CentralizedMPC, lin: LinearModel, x_now, u_last, reference
     z = np.array(sol.x)
     X = z[:nx].reshape(N + 1, n)
     U = z[nx:nx + nu].reshape(N, m)
-    return DirectSolution(str(sol.status), float(sol.obj_val) + constant, U, X)
+    return DirectSolution(str(sol.status), float(sol.obj_val) + constant + constant_reg, U, X)

@@ -96,6 +96,7 @@ class CentralizedMPC:
         self.bound_states = np.array([names.index(b.state) for b in spec.bounds], dtype=int)
         self.input_range = np.maximum(model.input_upper - model.input_lower, 1e-12)
         self.compile_count = 0
+        self.retries = 0
         self._build(n, m, N)
 
     # -- declaration (once) ------------------------------------------------------------
@@ -112,6 +113,8 @@ class CentralizedMPC:
         self.p_ulast = cp.Parameter(m, name="u_last")
         self.p_ulo = cp.Parameter((self.free_inputs.size, N), name="u_lower")
         self.p_uhi = cp.Parameter((self.free_inputs.size, N), name="u_upper")
+        inputs = list(self.model.input_names)
+        names_index = {name: i for i, name in enumerate(self.model.state_names)}
         E = np.zeros((n, 1))
         E[self.dyn] = 1.0
         rhs = self.p_A @ X[:, :N] + self.p_D
@@ -134,6 +137,13 @@ class CentralizedMPC:
         error = cp.Variable(N + 1, name="tracking_error")
         cons.append(error == X[self.track, :] - self.p_ref)
         objective = self.p_weight * cp.sum_squares(error)
+        self.regulated = np.array([names_index[r.state] for r in spec.regulated], dtype=int)
+        if self.regulated.size:
+            ref = np.array([[r.reference] for r in spec.regulated])
+            w = np.sqrt(np.array([[r.weight] for r in spec.regulated]))
+            reg_error = cp.Variable((self.regulated.size, N + 1), name="regulation_error")
+            cons.append(reg_error == X[self.regulated, :] - ref)
+            objective = objective + cp.sum_squares(cp.multiply(w, reg_error))
         if spec.bounds:
             S = cp.Variable((len(spec.bounds), N), nonneg=True, name="slack")
             lo = np.array([[b.lower] for b in spec.bounds])
@@ -148,10 +158,13 @@ class CentralizedMPC:
             previous = cp.hstack([cp.reshape(self.p_ulast, (m, 1), order="F"), U[:, : N - 1]])
             objective = objective + self.settings.input_change_weight * cp.sum_squares(
                 cp.multiply(scale, U - previous))
-        if self.settings.input_effort_weight > 0 and self.free_inputs.size:
-            k = self.free_inputs
+        self.effort = np.zeros(m)
+        for name, weight in spec.input_effort.items():
+            self.effort[inputs.index(name)] = weight
+        if self.settings.input_effort_weight > 0 and np.any(self.effort > 0):
+            k = np.flatnonzero(self.effort > 0)
             lower = self.model.input_lower[k][:, None]
-            scale = (1.0 / self.input_range[k])[:, None]
+            scale = (np.sqrt(self.effort[k]) / self.input_range[k])[:, None]
             objective = objective + self.settings.input_effort_weight * cp.sum_squares(
                 cp.multiply(scale, U[k, :] - lower))
         self.problem = cp.Problem(cp.Minimize(objective), cons)
@@ -160,6 +173,31 @@ class CentralizedMPC:
         self.compile_count = 1
 
     # -- per call ----------------------------------------------------------------------
+    #: Clarabel settings of the one retry after a failed solve (relaxed tolerances, more
+    #: iterations); an accepted retry is counted in ``retries``.
+    RETRY_OPTIONS = {"CLARABEL": {"max_iter": 400, "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6,
+                                  "tol_feas": 1e-6, "tol_ktratio": 1e-5,
+                                  "static_regularization_constant": 1e-7}}
+
+    def _solve_with_retry(self) -> str:
+        attempts = [{}]
+        if self.settings.solver in self.RETRY_OPTIONS:
+            attempts.append(self.RETRY_OPTIONS[self.settings.solver])
+        status = "not solved"
+        for k, options in enumerate(attempts):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)  # cvxpy's sparse .value
+                    warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate"
+                    self.problem.solve(solver=self.settings.solver, **options)
+                status = self.problem.status
+            except cp.error.SolverError as exc:
+                status = f"solver error: {exc}"
+            if status in SUCCESS_STATUSES:
+                if k:
+                    self.retries += 1
+                return status
+        return status
     def row_scaling(self, lin: LinearModel) -> np.ndarray:
         """Per-row factors: ``dt / C_i`` on dynamic rows, ``1 / max|coef|`` on algebraic."""
         dt = self.settings.dt_s
@@ -226,13 +264,7 @@ class CentralizedMPC:
         self.p_ulo.value = np.tile(lo[self.free_inputs][:, None], (1, N))
         self.p_uhi.value = np.tile(hi[self.free_inputs][:, None], (1, N))
         setup = time.perf_counter() - t0
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # cvxpy's sparse .value note
-                self.problem.solve(solver=self.settings.solver)
-            status = self.problem.status
-        except cp.error.SolverError as exc:
-            status = f"solver error: {exc}"
+        status = self._solve_with_retry()
         stats = self.problem.solver_stats
         solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
         ok = status in SUCCESS_STATUSES and self.U.value is not None

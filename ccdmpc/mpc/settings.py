@@ -32,9 +32,10 @@ class MPCSettings:
         Penalty on squared input changes, each normalized by its range (makes the optimum
         unique; the paper has none: 0 reproduces it literally).
     input_effort_weight : float
-        Penalty on ``((u - u_min) / (u_max - u_min))^2`` of the free inputs: breaks the tie
-        between, e.g., driving the motor and braking at the same time, which the paper's
-        cost (speed tracking and soft bounds only) leaves open. 0 reproduces the paper.
+        Scale of the problem's input-effort penalty (``ControlSpec.input_effort``, e.g. on
+        brake and throttle): breaks the tie between, e.g., driving the motor and braking at
+        the same time, which the paper's cost (speed tracking and soft bounds only) leaves
+        open. 0 reproduces the paper.
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     reduction : {"eigen", "none"}

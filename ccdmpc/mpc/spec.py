@@ -31,6 +31,19 @@ class TrackedState:
 
 
 @dataclass(frozen=True)
+class RegulatedState:
+    """A state the MPC holds near a constant reference (an extra entry of Lambda_x,c).
+
+    Not part of J_st: it shapes the controller only (e.g. a battery-current term that keeps
+    the short-horizon MPC from wasting charge, which its speed-only cost cannot see).
+    """
+
+    state: str
+    reference: float
+    weight: float
+
+
+@dataclass(frozen=True)
 class StateBound:
     """A soft state constraint ``lower <= x <= upper`` with internal weight (Eqs. 6, 11)."""
 
@@ -59,6 +72,7 @@ class ControlSpec:
     ----------
     tracked : TrackedState
     bounds : tuple of StateBound
+    regulated : tuple of RegulatedState
     ties : tuple of InputTie
     energy_edges : tuple of str
         Edge labels whose power enters J_en (Eq. 7), each with internal weight 1.
@@ -66,24 +80,31 @@ class ControlSpec:
         ``w_c`` of J_size (Eq. 8) per design-variable name (missing ones weigh 0).
     initial_inputs : dict
         Input values applied before the first MPC call (missing ones: nominal).
+    input_effort : dict
+        Relative effort weight per input name (e.g. brake and throttle, which only burn
+        energy); the MPC penalizes ``w * ((u - u_min) / range)^2`` scaled by
+        ``MPCSettings.input_effort_weight``. Inputs not named carry no effort cost.
     """
 
     tracked: TrackedState
     bounds: tuple[StateBound, ...] = ()
+    regulated: tuple[RegulatedState, ...] = ()
     ties: tuple[InputTie, ...] = ()
     energy_edges: tuple[str, ...] = ()
     size_weights: dict[str, float] = field(default_factory=dict)
     initial_inputs: dict[str, float] = field(default_factory=dict)
+    input_effort: dict[str, float] = field(default_factory=dict)
 
     def validate(self, model: GraphModel) -> None:
         """Raise ``ValueError`` naming the first label the model does not have."""
         states = set(model.state_names)
         inputs = set(model.input_names)
         for label in [self.tracked.state] + [b.state for b in self.bounds] + \
-                [t.state for t in self.ties]:
+                [t.state for t in self.ties] + [r.state for r in self.regulated]:
             if label not in states:
                 raise ValueError(f"control spec names unknown state {label!r}")
-        for label in [t.input for t in self.ties] + list(self.initial_inputs):
+        for label in [t.input for t in self.ties] + list(self.initial_inputs) + \
+                list(self.input_effort):
             if label not in inputs:
                 raise ValueError(f"control spec names unknown input {label!r}")
         for label in self.energy_edges:

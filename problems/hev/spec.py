@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from ccdmpc.mpc.spec import ControlSpec, InputTie, StateBound, TrackedState
+import os
+
+from ccdmpc.mpc.spec import ControlSpec, InputTie, RegulatedState, StateBound, TrackedState
 from problems.hev import control
 
 #: Bounded states shown in the validation figure (paper Fig. 4: SOC, battery and planetary
@@ -31,8 +33,13 @@ def control_spec() -> ControlSpec:
         tracked=TrackedState(control.SPEED_STATE, 1.0 / control.WHEEL_RADIUS_M,
                              control.SPEED_TRACKING_WEIGHT),
         bounds=bounds,
+        regulated=(RegulatedState("battery.current", 0.0,
+                                  float(os.environ.get("CCDMPC_HEV_CURRENT_WEIGHT", "1e-2"))),),
         ties=ties,
         energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
         size_weights=dict(control.SIZE_WEIGHTS),
         initial_inputs={name: offset for name, (_, offset, _) in control.MASS_FLOW_TIES.items()},
+        # brake and throttle only spend energy: a small effort cost stops the MPC from
+        # braking against the motor (the paper's cost leaves that tie open)
+        input_effort={"brake_command": 1.0, "engine_throttle": 1.0},
     )

@@ -108,12 +108,14 @@ def build_system() -> SystemBuilder:
 
 def control_spec():
     """Track the fan speed (reference = 10 x the cycle value); keep the battery below 30 degC."""
-    from ccdmpc.mpc.spec import ControlSpec, StateBound, TrackedState
+    from ccdmpc.mpc.spec import ControlSpec, RegulatedState, StateBound, TrackedState
 
     return ControlSpec(
         tracked=TrackedState("fan.speed", reference_per_cycle_unit=10.0, objective_weight=1.0),
         bounds=(StateBound("battery.temperature", 0.0, 30.0, 1.4e3, "battery temperature"),
                 StateBound("battery.state_of_charge", 0.3, 0.9, 1.4e5, "SOC")),
+        regulated=(RegulatedState("battery.current", 0.0, 1e-4),),
         energy_edges=("battery.e2",),
         size_weights={"parallel_strings": 0.0},
+        input_effort={"fan_duty": 1.0},
     )
