@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 from ccdmpc.mpc.spec import ControlSpec, InputTie, RegulatedState, StateBound, TrackedState
 from problems.hev import control
 
@@ -11,6 +9,14 @@ from problems.hev import control
 #: gear temperatures).
 FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
                  "planetary_gear.temperature")
+
+#: MPC weight on (battery current / A)^2, reference 0 (an entry of Lambda_x,c that the paper
+#: leaves open, READING-NOTES item 5). The paper's MPC cost sees only speed and soft bounds;
+#: over a 4-step horizon it cannot see the charge it wastes (motoring the engine through the
+#: generator, braking against the motor), and SOC then runs far below its bound. 100 A costs
+#: as much as a 1 rad/s speed error at phi_3 = 100. Chosen on 200 s UDDS runs: 1e-3 let SOC
+#: fall to 0.35, 1e-2 held it at 0.40 with a similar tracking error (see ASSUMPTIONS.md).
+BATTERY_CURRENT_WEIGHT = 1e-2
 
 _NAMES = {
     "battery.surface_temperature": "battery surface temperature",
@@ -33,8 +39,7 @@ def control_spec() -> ControlSpec:
         tracked=TrackedState(control.SPEED_STATE, 1.0 / control.WHEEL_RADIUS_M,
                              control.SPEED_TRACKING_WEIGHT),
         bounds=bounds,
-        regulated=(RegulatedState("battery.current", 0.0,
-                                  float(os.environ.get("CCDMPC_HEV_CURRENT_WEIGHT", "1e-2"))),),
+        regulated=(RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),),
         ties=ties,
         energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
         size_weights=dict(control.SIZE_WEIGHTS),
