@@ -115,3 +115,14 @@ def test_cli_subprocess_has_no_traceback(tmp_path):
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "horizon" in proc.stderr
+
+
+def test_model_command_on_the_hev_folder_with_picture(tmp_path, capsys):
+    picture = tmp_path / "hev.png"
+    assert main(["model", str(ROOT / "problems" / "hev"), "--picture", str(picture)]) == 0
+    text = capsys.readouterr().out
+    assert "42 component instances, 60 connections" in text
+    assert "120 internal (89 dynamic, 31 algebraic), 32 external" in text
+    assert "edges: 211" in text and "inputs: 16" in text
+    assert "battery.surface_temperature" in text and "[degC]" in text
+    assert picture.stat().st_size > 10_000
