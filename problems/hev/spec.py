@@ -17,6 +17,10 @@ FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
 #: as much as a 1 rad/s speed error at phi_3 = 100. Chosen on 200 s UDDS runs: 1e-3 let SOC
 #: fall to 0.35, 1e-2 held it at 0.40 with a similar tracking error (see ASSUMPTIONS.md).
 BATTERY_CURRENT_WEIGHT = 1e-2
+#: MPC reference and weight for SOC (charge sustaining; another open entry of Lambda_x,c).
+#: An SOC error of 0.1 costs 1e3 per stage, like a 3 rad/s speed error at phi_3 = 100.
+SOC_REFERENCE = 0.5
+SOC_WEIGHT = 1e5
 
 _NAMES = {
     "battery.surface_temperature": "battery surface temperature",
@@ -39,7 +43,8 @@ def control_spec() -> ControlSpec:
         tracked=TrackedState(control.SPEED_STATE, 1.0 / control.WHEEL_RADIUS_M,
                              control.SPEED_TRACKING_WEIGHT),
         bounds=bounds,
-        regulated=(RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),),
+        regulated=(RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),
+                   RegulatedState("battery.state_of_charge", SOC_REFERENCE, SOC_WEIGHT)),
         ties=ties,
         energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
         size_weights=dict(control.SIZE_WEIGHTS),
