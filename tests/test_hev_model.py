@@ -347,7 +347,8 @@ def test_curves():
     power = tq * w
     assert power.max() == pytest.approx(73e3, rel=0.01)
     assert 5000 <= rpm[power.argmax()] <= 5400
-    assert np.all(tq[rpm <= 500] == 0) and np.all(tq[rpm >= 6000] == 0) and tq.min() >= 0
+    assert tq[0] == pytest.approx(80.0) and nl.engine_torque(1.0, -500 * nl.RPM_TO_RAD_S) == 0
+    assert np.all(tq[rpm >= 6000] == 0) and tq.min() >= 0
     assert nl.engine_torque(0.0, 400.0) == 0.0  # unfuelled engine
     assert nl.f1_inertia(3) == pytest.approx(188.773) and nl.f2_mass(3) == pytest.approx(1825.328)
     assert nl.air_mass_flow(10.0) == pytest.approx(0.1509)
