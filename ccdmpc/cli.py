@@ -72,10 +72,17 @@ def _cmd_optimize(args) -> int:
 
 def _cmd_tables(args) -> int:
     from ccdmpc.results.tables import write_tables
+    from ccdmpc.study.store import Store
 
+    Store.open_readonly(args.store).close()  # a missing or foreign store: nothing written
     out = ensure_writable(args.out)
     for path in write_tables(args.store, out, names=_study_names(args)):
         print(f"wrote {path}")
+    if args.trajectories:
+        from ccdmpc.results.tables import write_trajectories
+
+        for path in write_trajectories(args.store, out, names=_study_names(args)):
+            print(f"wrote {path}")
     return 0
 
 
@@ -114,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tables", help="Tables 3-5 and Figures 7a/7b/Pareto from the store")
     p.add_argument("--store", default="results/studies.sqlite")
     p.add_argument("--out", default="results", help="writes OUT/tables and OUT/figures")
+    p.add_argument("--trajectories", action="store_true",
+                   help="also re-simulate the best designs: OUT/trajectories/*/ CSVs and "
+                        "Figs. 5-6 (one closed loop per design)")
     for role in ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj"):
         p.add_argument(f"--{role.replace('_', '-')}", dest=role, default=role,
                        help=f"name of the {role.replace('_', '-')} study (default {role})")

@@ -88,6 +88,17 @@ def linear(name: str, slope: float, argument: str, offset: float = 0.0) -> Nonli
     )
 
 
+def _checked_table(x, y) -> tuple[np.ndarray, np.ndarray]:
+    """Breakpoints and values as float arrays, validated."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape or x.size < 2:
+        raise ValueError("table needs two 1-D arrays of equal length >= 2")
+    if np.any(np.diff(x) <= 0):
+        raise ValueError("table breakpoints must be strictly increasing")
+    return x, y
+
+
 class PiecewiseLinearTable:
     """A 1-D table interpolated linearly, clamped at its ends, with its derivative.
 
@@ -98,12 +109,7 @@ class PiecewiseLinearTable:
     """
 
     def __init__(self, x, y) -> None:
-        self.x = np.asarray(x, dtype=float)
-        self.y = np.asarray(y, dtype=float)
-        if self.x.ndim != 1 or self.x.shape != self.y.shape or self.x.size < 2:
-            raise ValueError("table needs two 1-D arrays of equal length >= 2")
-        if np.any(np.diff(self.x) <= 0):
-            raise ValueError("table breakpoints must be strictly increasing")
+        self.x, self.y = _checked_table(x, y)
         self._slopes = np.diff(self.y) / np.diff(self.x)
 
     def __call__(self, x: float) -> float:
@@ -135,12 +141,7 @@ class SmoothTable:
     def __init__(self, x, y) -> None:
         from scipy.interpolate import PchipInterpolator
 
-        self.x = np.asarray(x, dtype=float)
-        self.y = np.asarray(y, dtype=float)
-        if self.x.ndim != 1 or self.x.shape != self.y.shape or self.x.size < 2:
-            raise ValueError("table needs two 1-D arrays of equal length >= 2")
-        if np.any(np.diff(self.x) <= 0):
-            raise ValueError("table breakpoints must be strictly increasing")
+        self.x, self.y = _checked_table(x, y)
         spline = PchipInterpolator(self.x, self.y, extrapolate=False)
         self._coef = spline.c.T.tolist()  # per interval: c3, c2, c1, c0
         self._breaks = self.x.tolist()

@@ -54,16 +54,17 @@ def choose_model_reduction(lin: LinearModel, dt: float, plant_algebraic: np.ndar
         if np.abs(values[worst]) <= 1.0 + tolerance:
             return algebraic
         participation = np.abs(left[:, worst] * right[:, worst])
-        order = np.argsort(participation)[::-1]
+        order = [int(k) for k in np.argsort(participation)[::-1]]
+        # prefer states that may be zeroed; the kept ones (tracked, bounded) only as a last
+        # resort - a bounded state can be algebraic in the prediction too
+        order = [k for k in order if d[k] not in keep_dynamic] + \
+            [k for k in order if d[k] in keep_dynamic]
+        A_full = lin.A.toarray()
         for k in order:
-            candidate = d[k]
-            if candidate in keep_dynamic:
-                continue
             trial = algebraic.copy()
-            trial[candidate] = True
+            trial[d[k]] = True
             a = np.flatnonzero(trial)
-            block = lin.A.toarray()[np.ix_(a, a)]
-            if np.linalg.cond(block) < 1e13:
+            if np.linalg.cond(A_full[np.ix_(a, a)]) < 1e13:
                 algebraic = trial
                 break
         else:

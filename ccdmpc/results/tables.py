@@ -297,7 +297,7 @@ def figure_pareto(study: StudyData, designs: dict, path: Path) -> Path | None:
         oi, oj = objectives[i], objectives[j]
         ax.scatter([r["metrics"][oi] for r in rows], [r["metrics"][oj] for r in rows],
                    s=8, c="0.75", label="evaluated")
-        pts = sorted(((r["metrics"][oi], r["metrics"][oj]) for r in front))
+        pts = sorted((r["metrics"][oi], r["metrics"][oj]) for r in front)
         ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=14, c="C0",
                    label="non-dominated")
         if len(objectives) == 2:
@@ -377,4 +377,98 @@ def write_tables(store_path, out, names: dict | None = None) -> list[Path]:
         fig = figure_pareto(study, designs, figures / f"{role}_front.png")
         csv_path = front_csv(study, tables / f"{role}_front.csv")
         written += [p for p in (fig, csv_path) if p is not None]
+    return written
+
+
+def _trajectory_figure(runs: dict, spec, states, path: Path, title: str) -> Path:
+    """Figs. 5/6 style: the tracked speed and chosen states of several designs overlaid."""
+    from ccdmpc.closedloop.cycle import MPS_TO_MPH
+
+    bounds = {b.state: b for b in spec.bounds}
+    panels = [spec.tracked.state, *states]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.0 * len(panels)), sharex=True)
+    axes = np.atleast_1d(axes)
+    scale = spec.tracked.reference_per_cycle_unit
+    for ax, label in zip(axes, panels, strict=True):
+        for k, (role, result) in enumerate(runs.items()):
+            y = result.state(label)
+            if label == spec.tracked.state:
+                if k == 0:
+                    ax.plot(result.times_s, result.reference / scale * MPS_TO_MPH, "k--",
+                            lw=0.8, label="reference")
+                y = y / scale * MPS_TO_MPH
+            ax.plot(result.times_s, y, lw=1.1, label=TITLES[role])
+        b = bounds.get(label)
+        if b is not None:
+            ax.axhline(b.lower, color="tab:red", lw=0.7, ls=":")
+            ax.axhline(b.upper, color="tab:red", lw=0.7, ls=":")
+        ax.set_ylabel("speed [mph]" if label == spec.tracked.state else
+                      (b.name if b is not None and b.name else label), fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_trajectories(store_path, out, names: dict | None = None, log=print) -> list[Path]:
+    """Re-simulate the four designs with their study's settings; CSVs and Figs. 5-6.
+
+    Writes ``out/trajectories/<design>/{metrics.json,trajectories.csv,inputs.csv}`` and
+    ``out/figures/fig5_initial_vs_plant.png``, ``fig6_plant_vs_simultaneous.png``. A design
+    whose study manifest is gone or has other settings now is skipped with a message.
+    """
+    import dataclasses
+
+    from ccdmpc.study.evaluate import _composed, evaluate_design
+    from ccdmpc.study.manifest import ManifestError
+    from ccdmpc.study.study_manifest import load_study_manifest
+
+    names = {role: role for role in ROLES} | {k: v for k, v in (names or {}).items() if v}
+    out = Path(out)
+    store = Store.open_readonly(store_path)
+    try:
+        studies = {role: StudyData(store, names[role]) for role in ROLES}
+    finally:
+        store.close()
+    designs = _design_rows(studies)
+    runs, written, spec, states = {}, [], None, ()
+    for role, row in designs.items():
+        if row is None:
+            continue
+        record = studies["plant_only" if role == "initial" else role].record
+        try:
+            manifest = load_study_manifest(record["manifest_path"])
+        except ManifestError as exc:
+            log(f"skipped {role}: its manifest cannot be read now ({exc})")
+            continue
+        if manifest.settings_hash() != row["settings_hash"]:
+            log(f"skipped {role}: {record['manifest_path']} has other settings than the run")
+            continue
+        controller = dataclasses.replace(manifest.controller, **row["design"]["controller"])
+        result = evaluate_design(manifest.problem, row["design"]["plant"], manifest.cycle,
+                                 controller, manifest.plant, manifest.objectives,
+                                 manifest.limits)
+        stored = row["metrics"].get("J_tot_m4")
+        again = result.metrics.get("J_tot_m4")
+        if stored != again:
+            log(f"note: {role} re-simulated J_tot_m4 = {again} differs from the stored "
+                f"{stored} (code version {record['code_version']} -> now)")
+        written.append(result.save(out / "trajectories" / role) / "trajectories.csv")
+        runs[role] = result
+        module, _, spec = _composed(manifest.problem)
+        states = tuple(getattr(module, "FIGURE_STATES", ()) or
+                       [b.state for b in spec.bounds][:3])
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    for pair, name, title in ((("initial", "plant_only"), "fig5_initial_vs_plant.png",
+                               "Best initial design and optimized plant (Fig. 5)"),
+                              (("plant_only", "simultaneous"), "fig6_plant_vs_simultaneous.png",
+                               "Optimized plant and simultaneous CCD (Fig. 6)")):
+        chosen = {r: runs[r] for r in pair if r in runs and runs[r].times_s.size > 1}
+        if len(chosen) == 2 and spec is not None:
+            written.append(_trajectory_figure(chosen, spec, states, figures / name, title))
     return written

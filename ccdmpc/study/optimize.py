@@ -22,6 +22,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import socket
 import sys
 import time
 from dataclasses import dataclass, field
@@ -138,6 +140,9 @@ class BatchEvaluator:
                               limits=m.limits, cycle=m.cycle)
 
     def _check_worker(self, payload: dict) -> None:
+        """Refuse results of a worker process that runs other code than this process."""
+        if payload.get("worker") == f"{socket.gethostname()}:{os.getpid()}":
+            return  # evaluated here: the same code by construction
         if payload.get("code_version") != self.code_version or payload.get(
                 "model_version") != self.model_version:
             raise ExecutionError(
@@ -188,7 +193,6 @@ class BatchEvaluator:
                 code_version=self.code_version, settings_hash=self.settings_hash,
                 design=design, payload=payload, study=self.manifest.name,
                 session=self.session)
-            self.store.count_session(self.session, simulated=1)
             stored[key] = self.store.evaluations([key])[key]
             self.n_simulated += 1
             self.n_failed += payload["status"] != "ok"
@@ -277,7 +281,7 @@ def run_study(manifest_path, *, resume: bool = False, workers: int | None = None
                 store.end_session(session, outcome)
                 if outcome != "finished":
                     store.release_study(manifest.name)
-            except Exception:  # noqa: BLE001 - never hide the original error
+            except Exception:  # never hide the original error
                 pass
         store.close()
 

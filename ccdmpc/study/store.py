@@ -21,7 +21,8 @@ Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
     status (``running``/``finished``), owner (``host:pid``), times, and the result JSON.
 ``evaluations``
     The evaluation cache, one row per evaluation key: problem, model version, code version,
-    settings hash, design JSON (plant and controller values), status, failure reason,
+    settings hash, design JSON (plant values in the model's declaration order, then the
+    controller values), status, failure reason,
     J_st/J_sc/J_en/J_size/J_tot_m1/J_tot_m4 columns, every metric as JSON, timings JSON,
     wall time, worker, and which study/session simulated it first.
 ``study_members``
@@ -357,7 +358,10 @@ class Store:
     def add_evaluation(self, *, key: str, problem: str, model_version: str, code_version: str,
                        settings_hash: str, design: Mapping, payload: Mapping, study: str,
                        session: int) -> bool:
-        """Commit one evaluation (its own transaction); False if the key was already there."""
+        """Commit one evaluation and count it for ``session`` (one transaction).
+
+        Returns False if the key was already stored (another run stored it meanwhile).
+        """
         metrics = payload.get("metrics") or {}
         timings = {k: v for k, v in metrics.items()
                    if k.endswith("_s") and k != "simulated_s" and isinstance(v, (int, float))}
@@ -369,11 +373,14 @@ class Store:
                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
                 "ON CONFLICT(key) DO NOTHING",
                 (key, problem, model_version, code_version, settings_hash,
-                 json.dumps(design, sort_keys=True), payload["status"], payload["reason"],
+                 json.dumps(design), payload["status"], payload["reason"],
                  *(_num(metrics.get(c)) for c in OBJECTIVE_COLUMNS),
                  json.dumps(metrics, sort_keys=True), json.dumps(timings, sort_keys=True),
                  float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), study,
                  session, now()))
+            # counted in the same transaction: a kill cannot store it uncounted
+            self.db.execute("UPDATE sessions SET n_simulated = n_simulated + 1 WHERE id = ?",
+                            (session,))
             return cur.rowcount == 1
 
     # -- members and generations ------------------------------------------------------

@@ -41,6 +41,7 @@ naming the file, the field and what was expected.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -221,7 +222,8 @@ def parse_execution(table: dict, path: Path) -> tuple[ExecutionSettings, dict]:
         text = _typed(where, "store", table["store"], str)
         if not text.strip():
             raise ManifestError(f"{where} store must be a file path, got {text!r}")
-        store = Path(text) if Path(text).is_absolute() else path.parent / text
+        store = Path(os.path.normpath(Path(text) if Path(text).is_absolute()
+                                      else path.parent / text))
     limits = {}
     if "wall_time_limit_s" in table:
         limit = _typed(where, "wall_time_limit_s", table["wall_time_limit_s"], float)

@@ -26,6 +26,7 @@ import hashlib
 import json
 import math
 import platform
+import re
 from collections.abc import Mapping
 from functools import lru_cache
 from importlib import metadata
@@ -79,7 +80,7 @@ def canonical(value):
     if callable(value):
         return {"callable": f"{getattr(value, '__module__', '')}."
                             f"{getattr(value, '__qualname__', type(value).__name__)}"}
-    return repr(value)
+    return re.sub(r" at 0x[0-9a-fA-F]+", "", repr(value))  # no memory addresses
 
 
 def digest(value) -> str:

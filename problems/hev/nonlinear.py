@@ -76,9 +76,9 @@ def engine_torque(throttle: float, omega: float) -> float:
     """tau_e = throttle * envelope(omega), N*m (omega in rad/s).
 
     Idealized below 1000 rpm (80 N*m at rest, 0 at -500 rpm, so the throttle acts on an
-    engine at rest in the MPC's linearization; see data/README.md), full-throttle envelope of a 2ZR-FXE-class 1.8 L Atkinson engine up to
-    5200 rpm, falling to zero at 6000 rpm (fuel cut). Linear in the throttle; an unfuelled
-    engine (throttle 0) gives no torque.
+    engine at rest in the MPC's linearization; see data/README.md), full-throttle envelope
+    of a 2ZR-FXE-class 1.8 L Atkinson engine up to 5200 rpm, falling to zero at 6000 rpm
+    (fuel cut). Linear in the throttle; an unfuelled engine (throttle 0) gives no torque.
     """
     return throttle * ENGINE_ENVELOPE(omega)
 

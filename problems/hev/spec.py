@@ -18,9 +18,11 @@ FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
 #: fall to 0.35, 1e-2 held it at 0.40 with a similar tracking error (see ASSUMPTIONS.md).
 BATTERY_CURRENT_WEIGHT = 1e-2
 #: MPC reference and weight for SOC (charge sustaining; another open entry of Lambda_x,c).
-#: An SOC error of 0.1 costs 1e3 per stage, like a 3 rad/s speed error at phi_3 = 100.
+#: Off by default: 1e5 (an SOC error of 0.1 costing like a 3 rad/s speed error) held SOC
+#: slightly better over 400 s but made the full UDDS worse (1.84 vs 1.46 mph mean error,
+#: SOC still below 0 at the end); the short horizon cannot sustain charge this way.
 SOC_REFERENCE = 0.5
-SOC_WEIGHT = 1e5
+SOC_WEIGHT = 0.0
 
 _NAMES = {
     "battery.surface_temperature": "battery surface temperature",
