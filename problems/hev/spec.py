@@ -45,8 +45,9 @@ def control_spec() -> ControlSpec:
         tracked=TrackedState(control.SPEED_STATE, 1.0 / control.WHEEL_RADIUS_M,
                              control.SPEED_TRACKING_WEIGHT),
         bounds=bounds,
-        regulated=(RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),
-                   RegulatedState("battery.state_of_charge", SOC_REFERENCE, SOC_WEIGHT)),
+        regulated=tuple(r for r in (
+            RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),
+            RegulatedState("battery.state_of_charge", SOC_REFERENCE, SOC_WEIGHT)) if r.weight > 0),
         ties=ties,
         energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
         size_weights=dict(control.SIZE_WEIGHTS),
