@@ -126,3 +126,18 @@ def test_model_command_on_the_hev_folder_with_picture(tmp_path, capsys):
     assert "edges: 211" in text and "inputs: 16" in text
     assert "battery.surface_temperature" in text and "[degC]" in text
     assert picture.stat().st_size > 10_000
+
+
+def test_validation_report_shows_paper_beside_ours(tmp_path):
+    from ccdmpc.study.validation import write_validation_report
+
+    metrics = {"status": "ok", "simulated_s": 1369.0, "wall_s": 200.0,
+               "mean_abs_speed_error_mph": 1.5,
+               "max_violation": {"SOC": 0.2, "planetary gear temperature": 0.0},
+               "J_st": 10.0, "mpc_compiles": 1, "mpc_failures": 0}
+    path = write_validation_report(tmp_path, metrics, Path("experiments/validate_base.toml"))
+    text = path.read_text()
+    assert "| mean abs. speed error (mph) | 1.20 | 1.5 |" in text
+    assert "| max violation: SOC | 0.0084 | 0.2 |" in text
+    assert "| max violation: planetary gear temperature | 0.14 | 0 |" in text
+    assert "| mpc_compiles | - | 1 |" in text

@@ -44,11 +44,34 @@ def write_validation_report(out_root: Path, metrics: dict, manifest: Path) -> Pa
     for key in ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4", "mpc_calls",
                 "mpc_failures", "mpc_compiles", "prediction_dynamic_states"):
         lines.append(f"| {key} | - | {_fmt(metrics.get(key))} |")
-    lines += ["", "![trajectories](validation/trajectories.png)", "",
-              "Differences are discussed in `problems/hev/ASSUMPTIONS.md` and the README."]
+    lines += ["", "![trajectories](validation/trajectories.png)", "", *EXPLANATION]
     path = out_root / "validation.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+EXPLANATION = [
+    "## Why the figures differ",
+    "",
+    "* **Speed tracking** is close to the paper's. The exact value moves by a few tenths of a "
+    "mph with any change that perturbs the QP numerics (the closed loop is sensitive to small "
+    "differences; a rerun of the same code and data is identical).",
+    "* **SOC and battery temperature** are not. The paper's SOC stays within 0.0084 of its "
+    "bounds; ours leaves [0.3, 0.7] and keeps falling, and the battery surface heats beyond "
+    "40 degC. The MPC cost of Eq. (12) (speed tracking and soft bounds over a 4 s horizon) "
+    "cannot see the charge that the powertrain spends: the engine and generator are driven "
+    "hard, the brake works against them, and currents of several hundred amperes heat the "
+    "battery. The soft SOC bound only acts once it is violated, and over 4 s its gradient is "
+    "small. The controller terms we added (input effort on brake and throttle, a battery-"
+    "current term; `problems/hev/ASSUMPTIONS.md`) reduce this but do not remove it. The "
+    "paper's component curves (OCV, engine map), dominant edges and initial conditions are "
+    "unknown (READING-NOTES items 1-6), so its energy-management behaviour is not "
+    "reproduced; this is the main open point of the reimplementation.",
+    "* **J_size = 50** is 0.1 x (5 x 100): the base design has every heat exchanger at its "
+    "upper bound (the paper's Table 3 starts from a GA initial population instead).",
+    "* The temperature of the planetary gear, motor, generator and power electronics stay "
+    "within their bounds, as in the paper.",
+]
 
 
 def _fmt(value) -> str:
