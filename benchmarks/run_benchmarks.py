@@ -135,10 +135,16 @@ def bench_evaluations(dts, until_s, repeats) -> dict:
 
 
 def bench_parallel(until_s: float, n_eval: int) -> dict:
+    import multiprocessing
+
+    from ccdmpc.study.executors import single_threaded_blas
+
+    single_threaded_blas()  # as `ccdmpc optimize` does for its workers
     res = {}
     for workers in (1, 2):
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers,
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
             runs = list(pool.map(one_evaluation, [(1.0, until_s)] * n_eval))
         wall = time.perf_counter() - t0
         res[workers] = {"wall_s": wall, "evaluations_per_hour": 3600 * n_eval / wall,
