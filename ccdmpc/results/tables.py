@@ -291,7 +291,8 @@ def figure_pareto(study: StudyData, designs: dict, path: Path) -> Path | None:
     pairs = [(i, j) for i in range(len(objectives)) for j in range(i + 1, len(objectives))]
     cols = min(3, len(pairs))
     nrows = math.ceil(len(pairs) / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.6 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, cols, figsize=(max(6.5, 4.2 * cols), 4.2 * nrows),
+                             squeeze=False)
     markers = {"initial": "s", "plant_only": "^", "sequential": "D", "simultaneous": "*"}
     for ax, (i, j) in zip(axes.flat, pairs, strict=False):
         oi, oj = objectives[i], objectives[j]
@@ -312,10 +313,10 @@ def figure_pareto(study: StudyData, designs: dict, path: Path) -> Path | None:
     for ax in list(axes.flat)[len(pairs):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"Pareto front of study {study.name!r} ({len(front)} non-dominated of "
-                 f"{len(rows)} successful designs); GA designs marked")
+    fig.suptitle(f"Pareto front of study {study.name!r}\n({len(front)} non-dominated of "
+                 f"{len(rows)} successful designs; GA designs marked)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
     plt.close(fig)
     return path
 
