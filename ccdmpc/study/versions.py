@@ -97,6 +97,11 @@ def _files_digest(root: Path, files) -> str:
     return h.hexdigest()
 
 
+#: File types of a problem package that document it and do not change what it computes:
+#: editing them must not invalidate stored evaluations.
+DOCUMENTATION = (".md", ".rst", ".txt")
+
+
 def model_version(problem: str) -> str:
     """Hash of the composed model's declaration, its control spec and the problem's files."""
     from ccdmpc.study.evaluate import _composed
@@ -110,7 +115,7 @@ def model_version(problem: str) -> str:
         if origin.name == "__init__.py":
             root = origin.parent
             files = [p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts
-                     and p.suffix not in (".pyc", ".pyo")]
+                     and p.suffix not in (".pyc", ".pyo") and p.suffix not in DOCUMENTATION]
         else:
             root, files = origin.parent, [origin]
         declaration["files"] = _files_digest(root, files)

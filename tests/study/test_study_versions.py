@@ -43,3 +43,24 @@ def test_evaluation_key_depends_on_every_part():
     for change in ({"model": "m2"}, {"code": "c2"}, {"settings": "s2"},
                    {"plant": {"x": 1.0 + 1e-15}}, {"controller": {"dt_s": 0.5}}):
         assert versions.evaluation_key(**{**base, **change}) != key, change
+
+
+def test_documentation_in_the_problem_package_does_not_change_the_model_version(tmp_path):
+    from ccdmpc.study import evaluate
+
+    package = tmp_path / "pkgs" / "toy_docs"
+    package.mkdir(parents=True)
+    shutil.copy(ROOT / "problems" / "toys" / "battery_bus.py", package / "__init__.py")
+
+    def version():
+        evaluate._composed.cache_clear()
+        return versions.model_version(str(package))
+
+    try:
+        before = version()
+        (package / "NOTES.md").write_text("documentation only\n")
+        assert version() == before
+        (package / "table.csv").write_text("x\n1\n")
+        assert version() != before
+    finally:
+        evaluate._composed.cache_clear()
