@@ -25,8 +25,11 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
+# Full benchmark: whole-UDDS evaluations for each phi_1, 3 repeats (about an hour here).
+# A quick look: make bench BENCH_ARGS="--until 60 --repeats 1 --parallel-evals 4"
+BENCH_ARGS ?=
 bench: $(STAMP)
-	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md
+	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md $(BENCH_ARGS)
 
 tables: $(STAMP)
 	$(PY) -m ccdmpc.cli tables
