@@ -153,6 +153,14 @@ def bench_parallel(until_s: float, n_eval: int) -> dict:
     return res
 
 
+def rerender(json_path: Path) -> None:
+    """Rewrite the Markdown report from a stored JSON (no re-measurement)."""
+    report = json.loads(json_path.read_text())
+    report["parallel"] = {(int(k) if k.isdigit() else k): v
+                          for k, v in report["parallel"].items()}
+    json_path.with_suffix(".md").write_text(render(report))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/benchmarks.md")
@@ -225,8 +233,38 @@ def render(r: dict) -> str:
               f"| parallel efficiency >= 90 % | {par['parallel_efficiency_2']:.0%} |",
               f"| peak memory <= 500 MB per worker | "
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
-              "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", ""]
+              "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", "", *PROFILE_NOTES]
     return "\n".join(lines)
+
+
+PROFILE_NOTES = [
+    "## What bounds an evaluation, and what was tried",
+    "",
+    "* **The plant dominates** (the plant column above; ~85 % of a full-UDDS evaluation, "
+    "which took 147 s on a quiet machine in the validation run). `solve_ivp(BDF)` restarts at "
+    "every input hold (the inputs jump there), and each restart must resolve the microsecond "
+    "transients of the electrical states (LV bus and converter capacitances with 1e-4 ohm "
+    "links): about 120 steps and 250 right-hand-side evaluations per 1 s hold at rtol = 1e-6, "
+    "with first steps of 1e-8 s.",
+    "* Right-hand side: a vectorized single-polynomial flow kernel (all eight edge types in "
+    "a handful of array operations), nonlinear parameters evaluated on Python floats, scalar "
+    "PCHIP tables instead of scipy objects, and a cached LU of the algebraic block per input "
+    "(verified each time) took one evaluation of dx_d/dt from ~730 us to ~220 us.",
+    "* Tried and not adopted: a `first_step` hint (BDF rejects it down to 1e-6 s anyway: no "
+    "gain); rtol = 1e-4 (about half the right-hand-side calls, but the closed loop is "
+    "sensitive and its metrics move by more than the change itself, so the default stays "
+    "1e-6).",
+    "* MPC: ~20 ms per call, almost all of it Clarabel; the cvxpy DPP path costs the ratio "
+    "above over a bare Clarabel solve of the same data. The QP carries all 120 states over "
+    "5 stages; "
+    "condensing the algebraic states out would shrink it several-fold.",
+    "* Next: a compiled right-hand side (numba or C) and keeping the integrator's history "
+    "across holds, then QP condensing.",
+    "* Parallel efficiency: workers use one BLAS thread each (two workers with default "
+    "threading reached 65 %); with 60 s evaluations worker start-up (imports, model "
+    "build, ~3 s) is not amortized.",
+    "",
+]
 
 
 if __name__ == "__main__":
