@@ -32,7 +32,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md $(BENCH_ARGS)
 
 tables: $(STAMP)
-	$(PY) -m ccdmpc.cli tables
+	$(PY) -m ccdmpc.cli tables --so-far plant_only
 
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks

@@ -78,6 +78,12 @@ def _cmd_tables(args) -> int:
     out = ensure_writable(args.out)
     for path in write_tables(args.store, out, names=_study_names(args)):
         print(f"wrote {path}")
+    from ccdmpc.results.partial import partial_study_report
+
+    for study in args.so_far:
+        path = partial_study_report(Path(args.store), study,
+                                    out / "tables" / f"{study}_so_far.md")
+        print(f"wrote {path}")
     if args.trajectories:
         from ccdmpc.results.tables import write_trajectories
 
@@ -121,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tables", help="Tables 3-5 and Figures 7a/7b/Pareto from the store")
     p.add_argument("--store", default="results/studies.sqlite")
     p.add_argument("--out", default="results", help="writes OUT/tables and OUT/figures")
+    p.add_argument("--so-far", dest="so_far", action="append", default=[], metavar="STUDY",
+                   help="also list every stored evaluation of STUDY, finished generations "
+                        "or not (OUT/tables/STUDY_so_far.md); repeatable")
     p.add_argument("--trajectories", action="store_true",
                    help="also re-simulate the best designs: OUT/trajectories/*/ CSVs and "
                         "Figs. 5-6 (one closed loop per design)")

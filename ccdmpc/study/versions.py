@@ -41,6 +41,7 @@ NOT_EVALUATION_CODE = (
     "cli.py",
     "results/describe.py",
     "results/figures.py",
+    "results/partial.py",
     "results/tables.py",
     "study/executors.py",
     "study/optimize.py",

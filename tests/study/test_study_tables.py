@@ -82,3 +82,19 @@ def test_tables_bad_store(tmp_path, capsys, monkeypatch, args, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "nowhere.sqlite").exists()
+
+
+def test_so_far_report_lists_every_stored_evaluation(manifest, tmp_path, capsys):
+    store = tmp_path / "studies.sqlite"
+    path = manifest({**THERMAL, "study": {"name": "plant_only"}, **STUDIES["plant_only"]},
+                    name="plant_only.toml")
+    assert main(["optimize", str(path), "--store", str(store), "--quiet"]) == 0
+    out = tmp_path / "results"
+    assert main(["tables", "--store", str(store), "--out", str(out),
+                 "--so-far", "plant_only"]) == 0
+    text = (out / "tables" / "plant_only_so_far.md").read_text()
+    assert "# Study `plant_only`: the evaluations stored so far" in text
+    rows = [line for line in text.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) >= 2
+    ranked = [float(r.split("|")[-4]) for r in rows]  # J_tot_m4 column, best first
+    assert ranked == sorted(ranked)
