@@ -153,6 +153,85 @@ def bench_parallel(until_s: float, n_eval: int) -> dict:
     return res
 
 
+def _spin(n: int) -> float:
+    """Pure-Python CPU work (no memory traffic, no BLAS): the machine's own scaling."""
+    t0 = time.perf_counter()
+    acc = 0
+    for i in range(n):
+        acc += i * i % 7
+    return time.perf_counter() - t0
+
+
+def bench_machine_scaling(n: int = 20_000_000) -> dict:
+    """Wall time of the same pure-Python loop in 1 process and in 2 at once."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    out = {}
+    for workers in (1, 2):
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            pool.submit(_spin, 1000).result()  # start the workers first
+            t0 = time.perf_counter()
+            list(pool.map(_spin, [n] * workers))
+            out[workers] = time.perf_counter() - t0
+    out["efficiency_2"] = out[1] / out[2]
+    return out
+
+
+def bench_plant_accuracy(until_s: float) -> dict:
+    """Replay one closed loop's inputs open loop with several integrator settings.
+
+    The reference is rtol = atol = 1e-8 on the full model; every row reports its largest
+    deviation from it over the replay, and its cost.
+    """
+    from ccdmpc.closedloop import ClosedLoopSettings, DriveCycle, run_closed_loop
+    from ccdmpc.model.plant import Plant, PlantSettings
+    from ccdmpc.mpc import MPCSettings
+    from ccdmpc.study.evaluate import build_model
+    from problems.hev import BASE_DESIGN
+
+    model, spec = build_model("hev", BASE_DESIGN)
+    loop = run_closed_loop(model, spec, DriveCycle.builtin("udds"), MPCSettings(dt_s=1.0),
+                           loop_settings=ClosedLoopSettings(until_s=until_s))
+    inputs, times = loop.inputs, loop.times_s
+    names, units = model.state_names, model.state_units
+    watch = {"wheel speed (rad/s)": [names.index("wheels.wheel_angular_velocity")],
+             "SOC (-)": [names.index("battery.state_of_charge")],
+             "temperatures (K)": [i for i, u in enumerate(units) if u in ("degC", "K")],
+             "battery current (A)": [names.index("battery.current")]}
+    rows, reference = [], None
+    for label, settings in (
+            ("rtol = atol = 1e-8 (reference)", PlantSettings(rtol=1e-8, atol=1e-8)),
+            ("1e-6", PlantSettings(rtol=1e-6, atol=1e-6)),
+            ("1e-5 (default)", PlantSettings()),
+            ("1e-4", PlantSettings(rtol=1e-4, atol=1e-4)),
+            ("1e-5, quasi-steady below 1 ms", PlantSettings(quasi_steady_below_s=1e-3))):
+        plant = Plant.at_operating_point(model, settings, loop.states[0], inputs[0],
+                                         model.sink_values(0.0))
+        t0 = time.perf_counter()
+        rhs = 0
+        x, states = loop.states[0], [loop.states[0]]
+        ok = True
+        for k in range(inputs.shape[0]):
+            hold = plant.hold(times[k], times[k + 1], x, inputs[k])
+            if not hold.success:
+                ok = False
+                break
+            rhs += hold.n_rhs
+            x = hold.x
+            states.append(x)
+        wall = time.perf_counter() - t0
+        states = np.array(states)
+        if reference is None:
+            reference = states
+        row = {"settings": label, "ok": ok, "wall_s": wall, "plant_rhs": rhs}
+        if ok:
+            for key, idx in watch.items():
+                row[key] = float(np.max(np.abs(states[:, idx] - reference[:, idx])))
+        rows.append(row)
+    return {"replayed_s": float(times[-1]), "rows": rows}
+
+
 def rerender(json_path: Path) -> None:
     """Rewrite the Markdown report from a stored JSON (no re-measurement)."""
     report = json.loads(json_path.read_text())
@@ -169,6 +248,8 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3, help="whole-evaluation repeats")
     parser.add_argument("--call-repeats", type=int, default=30)
     parser.add_argument("--parallel-evals", type=int, default=4)
+    parser.add_argument("--accuracy-span", type=float, default=120.0,
+                        help="seconds of UDDS replayed for the plant-accuracy table")
     args = parser.parse_args()
     t0 = time.perf_counter()
     report = {"machine": {"python": platform.python_version(), "cpus": __import__("os")
@@ -178,6 +259,8 @@ def main() -> int:
     report["evaluation"] = bench_evaluations((0.5, 1.0, 2.0, 3.0), args.until, args.repeats)
     par_until = args.until if args.until is not None else 1369.0
     report["parallel"] = bench_parallel(par_until, args.parallel_evals)
+    report["machine_scaling"] = bench_machine_scaling()
+    report["plant_accuracy"] = bench_plant_accuracy(min(args.accuracy_span, par_until))
     report["total_benchmark_s"] = time.perf_counter() - t0
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -225,6 +308,12 @@ def render(r: dict) -> str:
                      f"{p['peak_rss_mb_per_worker']:.0f} |")
     lines += ["", f"Parallel efficiency at 2 workers: {par['parallel_efficiency_2']:.0%} "
                   "(target >= 90 %).", "",
+              "", "Machine calibration: the same pure-Python loop (no memory traffic, no "
+              "BLAS) run in 1 and in 2 processes at once: "
+              f"{_scaling(r, 1):.2f} s vs {_scaling(r, 2):.2f} s, "
+              f"i.e. {r['machine_scaling']['efficiency_2']:.0%} two-process efficiency before "
+              "any of our code runs.", "",
+              *render_accuracy(r["plant_accuracy"]),
               "## Targets", "",
               "| target | measured |", "|---|---|",
               f"| UDDS evaluation at phi_1 = 1 s <= 1.8 s | "
@@ -235,6 +324,27 @@ def render(r: dict) -> str:
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
               "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", "", *PROFILE_NOTES]
     return "\n".join(lines)
+
+
+def _scaling(r: dict, workers: int) -> float:
+    ms = r["machine_scaling"]
+    return ms[workers] if workers in ms else ms[str(workers)]
+
+
+def render_accuracy(acc: dict) -> list[str]:
+    """The plant-accuracy table (open-loop replay of recorded closed-loop inputs)."""
+    keys = ["wheel speed (rad/s)", "SOC (-)", "temperatures (K)", "battery current (A)"]
+    lines = ["## Plant accuracy: integrator settings on evidence", "",
+             f"The inputs of a closed-loop run over the first {acc['replayed_s']:.0f} s of "
+             "UDDS, replayed open loop hold by hold; largest deviation from the rtol = 1e-8 "
+             "reference over the replay.", "",
+             "| plant settings | wall (s) | plant RHS | " + " | ".join(keys) + " |",
+             "|---|---|---|" + "---|" * len(keys)]
+    for row in acc["rows"]:
+        cells = [f"{row[k]:.2g}" if row["ok"] else "failed" for k in keys]
+        lines.append(f"| {row['settings']} | {row['wall_s']:.1f} | {row['plant_rhs']} | "
+                     + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 PROFILE_NOTES = [

@@ -76,7 +76,6 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     objective_settings = objective_settings or ObjectiveSettings()
     loop_settings = loop_settings or ClosedLoopSettings()
     spec.validate(model)
-    plant = Plant(model, plant_settings)
     names = list(model.state_names)
     dt, N = mpc_settings.dt_s, mpc_settings.horizon
     t_end = cycle.duration_s if loop_settings.until_s is None else min(cycle.duration_s,
@@ -85,8 +84,6 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     track = names.index(spec.tracked.state)
     bound_idx = np.array([names.index(b.state) for b in spec.bounds], dtype=int)
     energy_idx = np.array([model.edge_names.index(e) for e in spec.energy_edges], dtype=int)
-    dyn_pos = {int(i): k for k, i in enumerate(model.dynamic_index)}
-    needs_full = track not in dyn_pos or any(int(i) not in dyn_pos for i in bound_idx)
 
     u = model.input_nominal.copy()
     for name, value in spec.initial_inputs.items():
@@ -110,6 +107,13 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
 
     try:
         x = model.consistent(model.initial_state, u, model.sink_values(0.0))
+        t_red = time.perf_counter()
+        plant = Plant.at_operating_point(model, plant_settings, x, u, model.sink_values(0.0))
+        plant_model = plant.model
+        x = plant_model.consistent(x, u, model.sink_values(0.0))
+        timings["plant_reduction_s"] = time.perf_counter() - t_red
+        dyn_pos = {int(i): k for k, i in enumerate(plant_model.dynamic_index)}
+        needs_full = track not in dyn_pos or any(int(i) not in dyn_pos for i in bound_idx)
         t_lin = time.perf_counter()
         lin = linearize(model, x, u, model.sink_values(0.0))
         timings["linearize_s"] += time.perf_counter() - t_lin
@@ -184,7 +188,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
             if result.samples is not None and result.samples.size:
                 ts = result.sample_times
                 if needs_full:
-                    full = np.array([model.full_state(xd, u_next, model.sink_values(s))
+                    full = np.array([plant_model.full_state(xd, u_next, model.sink_values(s))
                                      for xd, s in zip(result.samples, ts, strict=True)])
                     tracked, bounded = full[:, track], full[:, bound_idx]
                 else:
@@ -193,7 +197,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                 acc.add_samples(tracked - cycle.speed(ts) * scale, bounded)
                 idx = np.arange(sample_counter + 1, sample_counter + ts.size + 1)
                 pick = np.flatnonzero(idx % energy_every == 0)
-                power = [power_of(model.full_state(result.samples[k], u_next,
+                power = [power_of(plant_model.full_state(result.samples[k], u_next,
                                                    model.sink_values(ts[k])), u_next, ts[k])
                          for k in pick]
                 acc.add_power(ts[pick], power)
@@ -221,6 +225,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     metrics["mpc_failure_statuses"] = failure_statuses
     metrics["mpc_retries"] = mpc.retries
     metrics["prediction_dynamic_states"] = int((~mpc.prediction_algebraic).sum())
+    metrics["plant_dynamic_states"] = int(plant_model.dynamic_index.size)
     metrics.update(timings)
     metrics["wall_s"] = time.perf_counter() - wall0
     if status != "ok":

@@ -78,16 +78,6 @@ def offset_sigmoid_derivative(x: float) -> float:
     return float(0.5 * (1.0 - t * t))
 
 
-def linear(name: str, slope: float, argument: str, offset: float = 0.0) -> Nonlinear:
-    """``offset + slope * argument`` as a :class:`Nonlinear` (helper for simple cases)."""
-    return Nonlinear(
-        name=name,
-        function=lambda x: offset + slope * x,
-        gradient=lambda x: (slope,),
-        arguments=(argument,),
-    )
-
-
 def _checked_table(x, y) -> tuple[np.ndarray, np.ndarray]:
     """Breakpoints and values as float arrays, validated."""
     x = np.asarray(x, dtype=float)
@@ -97,30 +87,6 @@ def _checked_table(x, y) -> tuple[np.ndarray, np.ndarray]:
     if np.any(np.diff(x) <= 0):
         raise ValueError("table breakpoints must be strictly increasing")
     return x, y
-
-
-class PiecewiseLinearTable:
-    """A 1-D table interpolated linearly, clamped at its ends, with its derivative.
-
-    Parameters
-    ----------
-    x, y : array_like
-        Breakpoints (strictly increasing) and values.
-    """
-
-    def __init__(self, x, y) -> None:
-        self.x, self.y = _checked_table(x, y)
-        self._slopes = np.diff(self.y) / np.diff(self.x)
-
-    def __call__(self, x: float) -> float:
-        return float(np.interp(x, self.x, self.y))
-
-    def derivative(self, x: float) -> float:
-        """Slope of the segment containing ``x`` (zero outside the table)."""
-        if x < self.x[0] or x > self.x[-1]:
-            return 0.0
-        i = int(np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, self._slopes.size - 1))
-        return float(self._slopes[i])
 
 
 class SmoothTable:

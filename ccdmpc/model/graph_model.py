@@ -65,9 +65,15 @@ class GraphModel:
         The composed system.
     design : mapping, optional
         Design-variable values by name; missing ones take their nominal value.
+    quasi_steady : iterable of int, optional
+        Indices of dynamic vertices to treat as algebraic (their capacitance set to zero:
+        a singular-perturbation reduction of modes far faster than anything observed).
+        A quasi-steady vertex's balance is divided by its own state when every edge
+        touching it allows that, as a type-2 row is. See :meth:`with_quasi_steady`.
     """
 
-    def __init__(self, graph: ComposedGraph, design: Mapping[str, float] | None = None):
+    def __init__(self, graph: ComposedGraph, design: Mapping[str, float] | None = None,
+                 quasi_steady=()):
         self.graph = graph
         self.n_states = len(graph.vertices)
         self.n_sinks = len(graph.sinks)
@@ -80,6 +86,13 @@ class GraphModel:
         self.edge_names = tuple(e.label for e in graph.edges)
         self.vertex_types = np.array([v.type for v in graph.vertices], dtype=int)
         self.algebraic = np.array([v.is_algebraic for v in graph.vertices], dtype=bool)
+        self.quasi_steady = np.zeros(self.n_states, dtype=bool)
+        for i in quasi_steady:
+            if not 0 <= int(i) < self.n_states or self.algebraic[int(i)]:
+                raise ValueError(f"{graph.name}: quasi-steady vertex {i} is not a dynamic "
+                                 "state")
+            self.quasi_steady[int(i)] = True
+        self.algebraic |= self.quasi_steady
         self.algebraic_index = np.flatnonzero(self.algebraic)
         self.dynamic_index = np.flatnonzero(~self.algebraic)
         self.initial_state = np.array([v.initial for v in graph.vertices], dtype=float)
@@ -99,6 +112,8 @@ class GraphModel:
         c = np.zeros(self.n_states)
         self._nonlinear_caps: list[tuple[int, Nonlinear]] = []
         for i, v in enumerate(self.graph.vertices):
+            if self.quasi_steady[i]:
+                continue
             if isinstance(v.capacitance, Nonlinear):
                 self._nonlinear_caps.append((i, v.capacitance))
             else:
@@ -126,8 +141,18 @@ class GraphModel:
                                     for j, p, k, i in self._nonlinear_edges]
         self._kernel = FlowKernel(self.edge_types)
 
+    def _divisible_quasi_steady(self) -> np.ndarray:
+        """Quasi-steady vertices whose every incident edge has a factor of their state."""
+        ok = self.quasi_steady.copy()
+        for e in self.graph.edges:
+            for vertex, allowed in ((e.tail, DIVISIBLE_BY_TAIL), (e.head, DIVISIBLE_BY_HEAD)):
+                if vertex < self.n_states and e.type not in allowed:
+                    ok[vertex] = False
+        return ok
+
     def _build_contributions(self) -> None:
         rows, cols, modes, signs = [], [], [], []
+        divide_qs = self._divisible_quasi_steady()
         for j, e in enumerate(self.graph.edges):
             for vertex, sign, mode, allowed in (
                 (e.tail, -1.0, PER_TAIL, DIVISIBLE_BY_TAIL),
@@ -142,7 +167,7 @@ class GraphModel:
                             f"(C = c x) but edge {e.label} (type {e.type}) has no factor of its "
                             "state to divide by"
                         )
-                else:
+                elif not divide_qs[vertex]:
                     mode = FULL
                 rows.append(vertex)
                 cols.append(j)
@@ -155,6 +180,11 @@ class GraphModel:
         self._c_nonlinear = {
             j: np.flatnonzero(self._c_edges == j) for j, *_ in self._nonlinear_edges
         }
+
+    def with_quasi_steady(self, indices) -> GraphModel:
+        """A copy of this model (same design) with ``indices`` made quasi-steady too."""
+        extra = set(int(i) for i in indices) | set(np.flatnonzero(self.quasi_steady).tolist())
+        return GraphModel(self.graph, self.design, quasi_steady=sorted(extra))
 
     # -- design -----------------------------------------------------------------------
     def set_design(self, design: Mapping[str, float]) -> None:
@@ -179,10 +209,15 @@ class GraphModel:
 
     # -- sinks ------------------------------------------------------------------------
     def sink_values(self, t: float) -> np.ndarray:
-        """External-state vector ``x_s(t)``."""
-        out = np.empty(self.n_sinks)
-        for k, s in enumerate(self.graph.sinks):
-            out[k] = s.value(t) if callable(s.value) else s.value
+        """External-state vector ``x_s(t)`` (constant sinks are stored once)."""
+        if getattr(self, "_sink_constant", None) is None:
+            self._sink_constant = np.array([0.0 if callable(s.value) else float(s.value)
+                                            for s in self.graph.sinks])
+            self._sink_functions = [(k, s.value) for k, s in enumerate(self.graph.sinks)
+                                    if callable(s.value)]
+        out = self._sink_constant.copy()
+        for k, function in self._sink_functions:
+            out[k] = function(t)
         return out
 
     # -- evaluation -------------------------------------------------------------------
@@ -307,15 +342,18 @@ class GraphModel:
         return self._alg_layout
 
     def _residual_with_scale(self, x, u, xs) -> tuple[np.ndarray, np.ndarray]:
-        """Residual and, per row, the sum of the magnitudes of its terms."""
+        """Residual and, per row, the sum of the magnitudes of its terms (before any
+        cancellation inside an edge's polynomial: the scale of its rounding error)."""
         z = np.concatenate([x, xs])
         alpha, _ = self._alphas(z, u, gradients=False)
-        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], self._edge_inputs(u),
-                                      derivatives=False)
+        t, h, uu = z[self.edge_tail], z[self.edge_head], self._edge_inputs(u)
+        P, *_ = self._kernel.evaluate(t, h, uu, derivatives=False)
         e, m = self._c_edges, self._c_modes
-        terms = self._c_signs * alpha[e] * self.psi[e] * P[m, e]
-        f = np.bincount(self._c_rows, weights=terms, minlength=self.n_states)
-        return f, np.bincount(self._c_rows, weights=np.abs(terms), minlength=self.n_states)
+        a = alpha[e] * self.psi[e]
+        f = np.bincount(self._c_rows, weights=self._c_signs * a * P[m, e],
+                        minlength=self.n_states)
+        size = np.abs(a) * self._kernel.magnitude(t, h, uu)[m, e]
+        return f, np.bincount(self._c_rows, weights=size, minlength=self.n_states)
 
     def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
                         tol: float = 1e-10, max_iter: int = 25) -> tuple[np.ndarray, np.ndarray]:

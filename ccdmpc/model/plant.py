@@ -12,6 +12,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
+from ccdmpc.model.quasi_steady import choose_quasi_steady
 
 
 @dataclass(frozen=True)
@@ -26,11 +27,23 @@ class PlantSettings:
         Absolute tolerance of BDF (in each state's own unit).
     max_step_s : float
         Largest step, s (``inf`` lets BDF choose).
+    quasi_steady_below_s : float or None
+        Make quasi-steady (zero capacitance) the states that carry modes faster than this
+        time constant, s, at the initial operating point, where doing so leaves every
+        slower eigenvalue within 1 % (:mod:`ccdmpc.model.quasi_steady`). ``None`` keeps the
+        full model (the paper's plant).
     """
 
-    rtol: float = 1e-6
-    atol: float = 1e-6
+    rtol: float = 1e-5
+    atol: float = 1e-5
     max_step_s: float = float("inf")
+    quasi_steady_below_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.rtol > 0 and self.atol > 0 and self.max_step_s > 0):
+            raise ValueError("rtol, atol and max_step_s must be > 0")
+        if self.quasi_steady_below_s is not None and not self.quasi_steady_below_s > 0:
+            raise ValueError("quasi_steady_below_s must be > 0 or None")
 
 
 @dataclass(frozen=True)
@@ -52,13 +65,27 @@ class Plant:
     Parameters
     ----------
     model : GraphModel
-        The plant model (its design already set).
+        The plant model (its design already set). States are exchanged in its layout.
     settings : PlantSettings, optional
     """
 
     def __init__(self, model: GraphModel, settings: PlantSettings | None = None) -> None:
         self.model = model
         self.settings = settings or PlantSettings()
+
+    @classmethod
+    def at_operating_point(cls, model: GraphModel, settings: PlantSettings | None,
+                           x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> Plant:
+        """A plant for ``model``, reduced (``quasi_steady_below_s``) at ``(x, u, xs)``.
+
+        The reduced model keeps the full state layout; only which states are algebraic
+        changes, so states pass between the plant and the controller unchanged.
+        """
+        settings = settings or PlantSettings()
+        if settings.quasi_steady_below_s is None:
+            return cls(model, settings)
+        chosen = choose_quasi_steady(model, x, u, xs, settings.quasi_steady_below_s)
+        return cls(model.with_quasi_steady(chosen) if chosen.size else model, settings)
 
     def hold(self, t0: float, t1: float, x: np.ndarray, u: np.ndarray,
              sample_times: np.ndarray | None = None) -> HoldResult:

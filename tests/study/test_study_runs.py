@@ -78,7 +78,7 @@ def test_cache_hit_does_not_resimulate_and_changed_settings_invalidate(manifest,
         ("c", {"run": {"until_s": 3.0}}),
         ("d", {"controller": {"horizon": 3}}),
         ("e", {"objectives": {"w_st": 0.25}}),
-        ("f", {"plant": {"rtol": 1e-5}}),
+        ("f", {"plant": {"rtol": 1e-6}}),
         ("g", {"execution": {"max_mpc_failures": 5}}),
     ]
     for name, change in changes:

@@ -1,0 +1,127 @@
+"""The optional singular-perturbation reduction of the plant, and the residual scale.
+
+:mod:`ccdmpc.model.quasi_steady` zeroes the capacitances of states that carry the
+microsecond modes; these tests check what it promises: only constant-parameter states are
+chosen, the slower spectrum is kept within 1 %, the reduced model stays a consistent DAE,
+and a short hold agrees with the full plant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from ccdmpc.model.flows import FlowKernel
+from ccdmpc.model.plant import Plant, PlantSettings
+from ccdmpc.model.quasi_steady import (
+    choose_quasi_steady,
+    constant_parameter_vertices,
+    reduced_state_matrix,
+)
+from problems.hev.spec import control_spec
+from problems.hev.system import build_system
+
+LIMIT_S = 1e-3
+
+
+@pytest.fixture(scope="module")
+def operating_point():
+    model = build_system(25.0).build()
+    u = model.input_nominal.copy()
+    for name, value in control_spec().initial_inputs.items():
+        u[model.input_names.index(name)] = value
+    xs = model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    return model, x, u, xs
+
+
+@pytest.fixture(scope="module")
+def chosen(operating_point):
+    model, x, u, xs = operating_point
+    return choose_quasi_steady(model, x, u, xs, LIMIT_S)
+
+
+def test_only_constant_parameter_dynamic_states_are_chosen(operating_point, chosen):
+    model = operating_point[0]
+    assert chosen.size > 0
+    allowed = constant_parameter_vertices(model)
+    assert allowed[chosen].all()
+    assert not model.algebraic[chosen].any()
+    names = {model.state_names[i] for i in chosen}
+    assert "inverter.low_side_voltage" in names
+    assert not any("angular_velocity" in n or "state_of_charge" in n for n in names)
+
+
+def test_slower_spectrum_is_kept_within_one_percent(operating_point, chosen):
+    model, x, u, xs = operating_point
+    reduced = model.with_quasi_steady(chosen)
+    full_values = sla.eigvals(reduced_state_matrix(model, x, u, xs, model.algebraic)[0])
+    red_values = sla.eigvals(reduced_state_matrix(model, x, u, xs, reduced.algebraic)[0])
+    slow_full = np.sort_complex(full_values[np.abs(full_values) <= 1 / LIMIT_S])
+    slow_red = np.sort_complex(red_values[np.abs(red_values) <= 1 / LIMIT_S])
+    assert slow_full.size == slow_red.size
+    assert np.all(np.abs(slow_full - slow_red) <= 1e-2 * np.maximum(np.abs(slow_full), 1e-6)
+                  + 1e-9)
+    # exactly the chosen number of fast modes went away
+    assert red_values.size == full_values.size - chosen.size
+
+
+def test_reduced_model_is_a_consistent_dae(operating_point, chosen):
+    model, x, u, xs = operating_point
+    reduced = model.with_quasi_steady(chosen)
+    assert reduced.dynamic_index.size == model.dynamic_index.size - chosen.size
+    xr = reduced.consistent(x, u, xs)
+    f = reduced.residual(xr, u, xs)
+    _, scale = reduced._residual_with_scale(xr, u, xs)
+    alg = reduced.algebraic_index
+    assert np.all(np.abs(f[alg]) <= 1e-9 * scale[alg] + 1e-12)
+    # near rest, the quasi-steady voltages sit close to the full model's initial values
+    np.testing.assert_allclose(xr[chosen], x[chosen], rtol=2e-2, atol=1e-6)
+
+
+def test_a_hold_with_the_reduced_plant_matches_the_full_plant(operating_point):
+    model, x, u, xs = operating_point
+    u = u.copy()
+    u[model.input_names.index("inverter_duty")] = min(
+        model.input_upper[model.input_names.index("inverter_duty")],
+        u[model.input_names.index("inverter_duty")] + 0.05)
+    full = Plant(model, PlantSettings(rtol=1e-7, atol=1e-7, quasi_steady_below_s=None))
+    reduced = Plant.at_operating_point(model, PlantSettings(rtol=1e-7, atol=1e-7,
+                                                            quasi_steady_below_s=LIMIT_S),
+                                       x, u, xs)
+    assert reduced.model.quasi_steady.any()
+    a = full.hold(0.0, 1.0, x, u)
+    b = reduced.hold(0.0, 1.0, x, u)
+    assert a.success and b.success
+    wheel = model.state_names.index("wheels.wheel_angular_velocity")
+    soc = model.state_names.index("battery.state_of_charge")
+    assert abs(a.x[wheel] - b.x[wheel]) <= 1e-3 * max(1.0, abs(a.x[wheel]))
+    assert abs(a.x[soc] - b.x[soc]) <= 1e-6
+    assert b.n_rhs < a.n_rhs
+
+
+def test_bad_quasi_steady_requests_are_refused(operating_point):
+    model = operating_point[0]
+    with pytest.raises(ValueError, match="not a dynamic state"):
+        model.with_quasi_steady([int(model.algebraic_index[0])])
+    with pytest.raises(ValueError, match="quasi_steady_below_s"):
+        PlantSettings(quasi_steady_below_s=0.0)
+    with pytest.raises(ValueError, match="rtol"):
+        PlantSettings(rtol=-1.0)
+    with pytest.raises(ValueError, match="fastest_time_constant_s"):
+        choose_quasi_steady(model, *operating_point[1:], 0.0)
+
+
+def test_flow_magnitude_bounds_the_flow_and_does_not_cancel(rng):
+    types = np.arange(1, 9)
+    kernel = FlowKernel(types)
+    t, h, u = rng.normal(size=8) * 10, rng.normal(size=8) * 10, rng.normal(size=8)
+    P, *_ = kernel.evaluate(t, h, u, derivatives=False)
+    size = kernel.magnitude(t, h, u)
+    assert np.all(size >= np.abs(P) - 1e-12)
+    # type 5 (t - h) with equal temperatures: the flow cancels, its magnitude does not
+    P5, *_ = kernel.evaluate(np.full(8, 300.0), np.full(8, 300.0), np.ones(8), False)
+    size5 = kernel.magnitude(np.full(8, 300.0), np.full(8, 300.0), np.ones(8))
+    assert P5[0, 4] == 0.0
+    assert size5[0, 4] == pytest.approx(600.0)
