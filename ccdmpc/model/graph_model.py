@@ -16,10 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg import lapack
 
 from ccdmpc.graph.composed import ComposedGraph
 from ccdmpc.graph.errors import ModelDeclarationError
 from ccdmpc.graph.nonlinear import Nonlinear
+from ccdmpc.model.contributions import contribution_coefficients, residual_and_scale
 from ccdmpc.model.flows import (
     DIVISIBLE_BY_HEAD,
     DIVISIBLE_BY_TAIL,
@@ -28,6 +30,8 @@ from ccdmpc.model.flows import (
     PER_TAIL,
     FlowKernel,
 )
+
+_getrs = lapack.dgetrs
 
 
 class AlgebraicSolveError(RuntimeError):
@@ -139,6 +143,10 @@ class GraphModel:
                 self._nonlinear_edges.append((j, e.alpha, kinds, idx))
         self._nonlinear_edges_py = [(j, p, k.tolist(), i.tolist())
                                     for j, p, k, i in self._nonlinear_edges]
+        algebraic = set(np.flatnonzero(self.algebraic).tolist())
+        self._alpha_reads_algebraic = any(
+            not inp and i in algebraic for _, _, kinds, idx in self._nonlinear_edges_py
+            for inp, i in zip(kinds, idx, strict=True))
         self._kernel = FlowKernel(self.edge_types)
 
     def _divisible_quasi_steady(self) -> np.ndarray:
@@ -180,6 +188,13 @@ class GraphModel:
         self._c_nonlinear = {
             j: np.flatnonzero(self._c_edges == j) for j, *_ in self._nonlinear_edges
         }
+        # the compiled residual pass (ccdmpc.model.contributions)
+        self._c_tails = self.edge_tail[self._c_edges].astype(np.int64)
+        self._c_heads = self.edge_head[self._c_edges].astype(np.int64)
+        self._c_inputs = self.edge_input[self._c_edges].astype(np.int64)
+        self._c_rows64 = self._c_rows.astype(np.int64)
+        self._c_edges64 = self._c_edges.astype(np.int64)
+        self._c_coef = contribution_coefficients(self._kernel, self._c_edges, self._c_modes)
 
     def with_quasi_steady(self, indices) -> GraphModel:
         """A copy of this model (same design) with ``indices`` made quasi-steady too."""
@@ -262,7 +277,7 @@ class GraphModel:
 
     def residual(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
         """``f(x, u, x_s) = -M Psi y`` per vertex (type-2 rows divided by their state)."""
-        return self._evaluate(x, u, xs, jacobian=False)[0]
+        return self._residual_with_scale(x, u, xs)[0]
 
     def residual_and_jacobian(self, x, u, xs):
         """``f`` and its sparse Jacobians ``df/dx``, ``df/du``, ``df/dx_s`` (CSR)."""
@@ -341,19 +356,21 @@ class GraphModel:
             self._alg_layout = (sel, pos[rows[sel]], pos[cols[sel]])
         return self._alg_layout
 
-    def _residual_with_scale(self, x, u, xs) -> tuple[np.ndarray, np.ndarray]:
+    def _residual_with_scale(self, x, u, xs, alpha=None) -> tuple[np.ndarray, np.ndarray]:
         """Residual and, per row, the sum of the magnitudes of its terms (before any
-        cancellation inside an edge's polynomial: the scale of its rounding error)."""
+        cancellation inside an edge's polynomial: the scale of its rounding error).
+
+        ``alpha`` (the edge parameters at this point) may be passed when known."""
         z = np.concatenate([x, xs])
-        alpha, _ = self._alphas(z, u, gradients=False)
-        t, h, uu = z[self.edge_tail], z[self.edge_head], self._edge_inputs(u)
-        P, *_ = self._kernel.evaluate(t, h, uu, derivatives=False)
-        e, m = self._c_edges, self._c_modes
-        a = alpha[e] * self.psi[e]
-        f = np.bincount(self._c_rows, weights=self._c_signs * a * P[m, e],
-                        minlength=self.n_states)
-        size = np.abs(a) * self._kernel.magnitude(t, h, uu)[m, e]
-        return f, np.bincount(self._c_rows, weights=size, minlength=self.n_states)
+        u = np.asarray(u, dtype=float)
+        if alpha is None:
+            alpha, _ = self._alphas(z, u, gradients=False)
+        f = np.empty(self.n_states)
+        scale = np.empty(self.n_states)
+        residual_and_scale(z, u, alpha * self.psi, self._c_rows64, self._c_edges64,
+                           self._c_tails, self._c_heads, self._c_inputs, self._c_signs,
+                           self._c_coef, f, scale)
+        return f, scale
 
     def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
                         tol: float = 1e-10, max_iter: int = 25) -> tuple[np.ndarray, np.ndarray]:
@@ -383,9 +400,12 @@ class GraphModel:
         # full Newton when the check fails.
         cached = self._alg_lu
         if cached is not None and cached[0] == u.tobytes():
-            f = self.residual(x, u, xs)
-            x[ia] -= sla.lu_solve(cached[1], f[ia], check_finite=False)
-            f, scale = self._residual_with_scale(x, u, xs)
+            alpha = None if self._alpha_reads_algebraic else \
+                self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
+            f, _ = self._residual_with_scale(x, u, xs, alpha)
+            lu, piv = cached[1]
+            x[ia] -= _getrs(lu, piv, f[ia])[0]
+            f, scale = self._residual_with_scale(x, u, xs, alpha)
             if np.all(np.abs(f[ia]) <= tol * scale[ia] + 1e-300):
                 return x, f
         for _ in range(max_iter):
@@ -448,7 +468,9 @@ class GraphModel:
     def dynamic_derivative(self, x_dynamic, u, xs) -> np.ndarray:
         """``dx_d/dt`` with the algebraic states eliminated."""
         x, f = self._full_state_and_residual(x_dynamic, u, xs)
-        c, _ = self.capacitances(x)
+        c = self._c_base * self.psi_c
+        for i, param in self._nonlinear_caps:
+            c[i] = float(param.function(float(x[i]))) * self.psi_c[i]
         idx = self.dynamic_index
         return f[idx] / c[idx]
 

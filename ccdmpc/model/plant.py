@@ -9,7 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import BDF, solve_ivp
+from scipy.linalg import lapack
 
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.quasi_steady import choose_quasi_steady
@@ -44,6 +45,32 @@ class PlantSettings:
             raise ValueError("rtol, atol and max_step_s must be > 0")
         if self.quasi_steady_below_s is not None and not self.quasi_steady_below_s > 0:
             raise ValueError("quasi_steady_below_s must be > 0 or None")
+
+
+_getrf, _getrs = lapack.dgetrf, lapack.dgetrs
+
+
+class LapackBDF(BDF):
+    """scipy's BDF with its dense LU factorization and solves called straight through LAPACK.
+
+    Same method, same steps, same numbers: only scipy's Python wrappers around ``getrf`` /
+    ``getrs`` (argument checks, array-API conversion), about half of each solve's time for
+    an 89-state system, are skipped. Used only with dense Jacobians.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+
+        def lu(A):
+            self.nlu += 1
+            lu_, piv, _ = _getrf(A, overwrite_a=True)
+            return lu_, piv
+
+        def solve_lu(LU, b):
+            return _getrs(LU[0], LU[1], b, overwrite_b=True)[0]
+
+        self.lu = lu
+        self.solve_lu = solve_lu
 
 
 @dataclass(frozen=True)
@@ -107,7 +134,7 @@ class Plant:
             t_eval = None
             if sample_times is not None and len(sample_times):
                 t_eval = np.unique(np.concatenate([np.asarray(sample_times, float), [t1]]))
-            sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method="BDF", jac=jac,
+            sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method=LapackBDF, jac=jac,
                             rtol=self.settings.rtol, atol=self.settings.atol,
                             max_step=self.settings.max_step_s, t_eval=t_eval)
         except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:

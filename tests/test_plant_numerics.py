@@ -1,4 +1,5 @@
-"""The optional singular-perturbation reduction of the plant, and the residual scale.
+"""Plant numerics: the compiled residual pass, the LAPACK-direct BDF, the residual scale,
+and the optional singular-perturbation reduction of the plant.
 
 :mod:`ccdmpc.model.quasi_steady` zeroes the capacitances of states that carry the
 microsecond modes; these tests check what it promises: only constant-parameter states are
@@ -125,3 +126,41 @@ def test_flow_magnitude_bounds_the_flow_and_does_not_cancel(rng):
     size5 = kernel.magnitude(np.full(8, 300.0), np.full(8, 300.0), np.ones(8))
     assert P5[0, 4] == 0.0
     assert size5[0, 4] == pytest.approx(600.0)
+
+
+def test_compiled_residual_pass_matches_numpy_oracle_and_vectorized_path(operating_point, rng):
+    from ccdmpc.model.contributions import residual_and_scale_reference
+
+    model, x, u, xs = operating_point
+    for _ in range(5):
+        xr = x + rng.normal(size=x.size) * (1.0 + np.abs(x)) * 0.1
+        ur = np.clip(u + rng.normal(size=u.size) * 0.1, model.input_lower, model.input_upper)
+        f, scale = model._residual_with_scale(xr, ur, xs)
+        z = np.concatenate([xr, xs])
+        alpha, _ = model._alphas(z, ur, gradients=False)
+        f_ref, scale_ref = residual_and_scale_reference(
+            z, ur, alpha * model.psi, model._c_rows, model._c_edges, model._c_tails,
+            model._c_heads, model._c_inputs, model._c_signs, model._c_coef, model.n_states)
+        np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(scale, scale_ref, rtol=1e-12, atol=1e-9)
+        # the vectorized three-mode kernel (used for Jacobians) gives the same residual
+        f_vec = model._evaluate(xr, ur, xs, jacobian=False)[0]
+        np.testing.assert_allclose(f, f_vec, rtol=1e-10, atol=1e-8 * np.abs(scale).max())
+        assert np.all(scale >= np.abs(f) * (1 - 1e-12))
+
+
+def test_lapack_bdf_takes_the_same_steps_as_scipy_bdf(operating_point):
+    from scipy.integrate import solve_ivp
+
+    from ccdmpc.model.plant import LapackBDF
+
+    model, x, u, xs = operating_point
+    u = u.copy()
+    u[model.input_names.index("inverter_duty")] += 0.05
+    dyn = model.dynamic_index
+    runs = [solve_ivp(lambda t, y: model.dynamic_derivative(y, u, xs), (0.0, 0.5), x[dyn],
+                      method=method, jac=lambda t, y: model.dynamic_jacobian(y, u, xs),
+                      rtol=1e-5, atol=1e-5) for method in ("BDF", LapackBDF)]
+    assert runs[0].success and runs[1].success
+    assert runs[0].t.size == runs[1].t.size and runs[0].nlu == runs[1].nlu
+    np.testing.assert_allclose(runs[1].y, runs[0].y, rtol=1e-10, atol=1e-10)
