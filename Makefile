@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run validation test test-all bench tables lint clean
+.PHONY: run validation test test-all bench tables short-studies studies lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,26 @@ bench: $(STAMP)
 
 tables: $(STAMP)
 	$(PY) -m ccdmpc.cli tables --so-far plant_only
+
+# The paper's three GA studies on the full UDDS, resumably (days on 2 cores: see README).
+# Interrupt at any time; `make studies` again continues where it stopped.
+studies: $(STAMP)
+	$(PY) -m ccdmpc.cli optimize experiments/plant_only.toml --resume
+	$(PY) -m ccdmpc.cli optimize experiments/sequential.toml --resume
+	$(PY) -m ccdmpc.cli optimize experiments/simultaneous.toml --resume
+	$(PY) -m ccdmpc.cli tables
+
+# The same studies (and a two-objective Pareto front) on 60 s of UDDS with small
+# populations: about 10 minutes here. Tables and figures -> results/short/.
+SHORT_STORE := results/studies_short.sqlite
+short-studies: $(STAMP)
+	$(PY) -m ccdmpc.cli optimize experiments/short/plant_only.toml --resume
+	$(PY) -m ccdmpc.cli optimize experiments/short/sequential.toml --resume
+	$(PY) -m ccdmpc.cli optimize experiments/short/simultaneous.toml --resume
+	$(PY) -m ccdmpc.cli optimize experiments/short/pareto_2obj.toml --resume
+	$(PY) -m ccdmpc.cli tables --store $(SHORT_STORE) --out results/short \
+		--plant-only plant_only_short --sequential sequential_short \
+		--simultaneous simultaneous_short --pareto-2obj pareto_2obj_short
 
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks

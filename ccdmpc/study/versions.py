@@ -8,7 +8,7 @@
 * **code version** - ``ccdmpc.__version__`` + SHA-256 of the package's evaluation code:
   every ``ccdmpc/**/*.py`` except the modules in :data:`NOT_EVALUATION_CODE`, which only
   present results or orchestrate runs and cannot change a closed-loop number; plus the
-  Python, numpy, scipy, cvxpy and clarabel versions.
+  Python, numpy, scipy, cvxpy, clarabel and numba versions.
 * **settings hash** - SHA-256 of the manifest settings an evaluation depends on: problem,
   cycle (name and samples), ``until_s``, controller settings other than the design
   variables, plant (integrator) settings, objective settings and the per-evaluation limits
@@ -51,7 +51,7 @@ NOT_EVALUATION_CODE = (
     "study/validation.py",
     "study/versions.py",
 )
-_DEPENDENCIES = ("numpy", "scipy", "cvxpy", "clarabel")
+_DEPENDENCIES = ("numpy", "scipy", "cvxpy", "clarabel", "numba")
 
 
 def canonical(value):
