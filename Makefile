@@ -25,7 +25,9 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
-# Full benchmark: whole-UDDS evaluations for each phi_1, 3 repeats (about an hour here).
+# Full benchmark: whole-UDDS evaluations for each phi_1, 3 repeats, 4 evaluations per
+# throughput run (about 25 minutes here). The committed report used
+# BENCH_ARGS="--repeats 2 --parallel-evals 2" (16 minutes).
 # A quick look: make bench BENCH_ARGS="--until 60 --repeats 1 --parallel-evals 4"
 BENCH_ARGS ?=
 bench: $(STAMP)
