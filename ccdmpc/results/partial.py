@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import sqlite3
+import statistics
+from datetime import datetime, timedelta
 from pathlib import Path
 
 COLUMNS = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4")
@@ -19,12 +21,15 @@ def partial_study_report(store: Path, study: str, out: Path) -> Path:
     try:
         rows = con.execute(
             "select design, status, reason, J_st, J_sc, J_en, J_size, J_tot_m1, J_tot_m4, "
-            "metrics, wall_s from evaluations where study = ? order by created_at",
+            "metrics, wall_s, created_at from evaluations where study = ? order by created_at",
             (study,)).fetchall()
+        info = con.execute("select definition, code_version, model_version from studies "
+                           "where name = ?", (study,)).fetchone()
     finally:
         con.close()
-    records = []
-    for design, status, reason, *objectives, metrics, wall in rows:
+    records, stamps = [], []
+    for design, status, reason, *objectives, metrics, wall, created in rows:
+        stamps.append((datetime.fromisoformat(created), wall))
         d = json.loads(design)
         m = json.loads(metrics) if metrics else {}
         records.append((d, status, reason, objectives, m, wall))
@@ -34,7 +39,7 @@ def partial_study_report(store: Path, study: str, out: Path) -> Path:
     lines = [f"# Study `{study}`: the evaluations stored so far", "",
              f"From `{store}`: {len(records)} evaluations ({len(ok)} ok). The study runs in "
              "parts (`ccdmpc optimize ... --resume`); this table lists every stored evaluation, "
-             "best J_tot (m = 4) first. Full UDDS, phi = (1 s, 0.25, 100).", "",
+             "best J_tot (m = 4) first.", "", *_progress_lines(info, stamps), "",
              "| # | " + " | ".join(names) + " | " + " | ".join(COLUMNS)
              + " | mean error (mph) | wall (s) |",
              "|" + "---|" * (len(names) + len(COLUMNS) + 3)]
@@ -50,3 +55,37 @@ def partial_study_report(store: Path, study: str, out: Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     return out
+
+
+def _progress_lines(info, stamps: list[tuple[datetime, float]]) -> list[str]:
+    """Study size, versions, the measured rate and what the rest would take at that rate."""
+    if info is None:
+        return []
+    definition, code_version, model_version = info
+    definition = json.loads(definition)
+    algorithm = definition.get("algorithm", {})
+    total = int(algorithm.get("pop_size", 0)) * int(algorithm.get("n_gen", 0))
+    fixed = definition.get("fixed") or {}
+    lines = [f"- Study size: {algorithm.get('name', '?')} population "
+             f"{algorithm.get('pop_size', '?')} x {algorithm.get('n_gen', '?')} generations "
+             f"= {total} evaluations; {len(stamps)} stored ({len(stamps) / max(total, 1):.1%})."
+             + (f" Fixed: {', '.join(f'{k} = {v:g}' for k, v in fixed.items())}."
+                if fixed else ""),
+             f"- Code version `{code_version}`, model version `{model_version[:12]}`."]
+    if stamps:
+        walls = [w for _, w in stamps]
+        start = min(t - timedelta(seconds=w) for t, w in stamps)
+        span_h = (max(t for t, _ in stamps) - start).total_seconds() / 3600.0
+        line = f"- Wall time per evaluation: median {statistics.median(walls):.0f} s " \
+               f"(range {min(walls):.0f}-{max(walls):.0f} s)."
+        if span_h > 0:
+            rate = len(stamps) / span_h
+            line += f" Measured throughput: {rate:.0f} evaluations per hour of wall clock"
+            if total > len(stamps):
+                line += (f"; the remaining {total - len(stamps)} would take about "
+                         f"{(total - len(stamps)) / rate:.0f} h at that rate (fewer if the "
+                         "GA asks for designs already in the store).")
+            else:
+                line += "."
+        lines.append(line)
+    return lines
