@@ -54,7 +54,7 @@ short-studies: $(STAMP)
 	$(PY) -m ccdmpc.cli optimize experiments/short/pareto_2obj.toml --resume
 	$(PY) -m ccdmpc.cli tables --store $(SHORT_STORE) --out results/short \
 		--plant-only plant_only_short --sequential sequential_short \
-		--simultaneous simultaneous_short --pareto-2obj pareto_2obj_short
+		--simultaneous simultaneous_short --pareto-2obj pareto_2obj_short --trajectories
 
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks
