@@ -45,7 +45,7 @@ studies: $(STAMP)
 	$(PY) -m ccdmpc.cli tables
 
 # The same studies (and a two-objective Pareto front) on 60 s of UDDS with small
-# populations: about 10 minutes here. Tables and figures -> results/short/.
+# populations: about 7 minutes here. Tables and figures -> results/short/.
 SHORT_STORE := results/studies_short.sqlite
 short-studies: $(STAMP)
 	$(PY) -m ccdmpc.cli optimize experiments/short/plant_only.toml --resume
