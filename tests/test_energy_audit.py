@@ -130,16 +130,20 @@ def test_hev_closed_loop_balances_close(hev_600s):
     assert 0 <= audit["brake_during_traction_MJ"] <= audit["brake_MJ"]
 
 
-def test_hev_engine_never_runs_backwards_nor_fuels_below_idle(hev_600s):
+def test_hev_engine_never_runs_backwards_nor_fuels_at_rest(hev_600s):
     model, _, states, flows = hev_600s
     omega = states[:, model.state_names.index("engine.angular_velocity")]
     fuelled = flows[:, model.edge_names.index("engine.e1")]
     # the one-way clutch is a regularized lock: reverse torque creeps, by at most its onset
     # (-0.05 rad/s = -0.5 rpm; measured -0.039 rad/s over these 600 s)
     assert omega.min() >= hev_nl.ONE_WAY_CLUTCH_ONSET
-    below_idle = omega <= hev_nl.ENGINE_IDLE_RAD_S
-    assert below_idle.any()
-    assert np.all(fuelled[below_idle] == 0.0)
+    at_rest = omega <= 0.0
+    assert at_rest.any()
+    assert np.all(fuelled[at_rest] == 0.0)
+    # below 1200 rpm the monotone envelope stays below its 107 N*m there
+    slow = (omega > 0.0) & (omega < 1200.0 * hev_nl.RPM_TO_RAD_S)
+    assert slow.any()
+    assert np.all(fuelled[slow] <= 107.0 * omega[slow] * (1 + 1e-12))
 
 
 def test_undersized_battery_ends_failed_with_the_soc_reason():

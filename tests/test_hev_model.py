@@ -354,8 +354,12 @@ def test_curves():
     power = tq * w
     assert power.max() == pytest.approx(73e3, rel=0.01)
     assert 5000 <= rpm[power.argmax()] <= 5400
-    # no fuelled torque at or below idle (1000 rpm), nor backwards
-    assert np.all(tq[rpm <= 1000.0] == 0.0) and nl.engine_torque(1.0, -50.0) == 0.0
+    # no fuelled torque at rest nor backwards; a linear ramp up to 1200 rpm
+    assert np.all(tq[rpm <= 0.0] == 0.0) and nl.engine_torque(1.0, -50.0) == 0.0
+    for point in (300.0, 600.0, 900.0, 1200.0):
+        assert tq[rpm == point] == pytest.approx(107.0 * point / 1200.0, rel=1e-12)
+    rising = (rpm > 0.0) & (rpm <= 4000.0)
+    assert np.all(np.diff(tq[rising]) > 0.0)
     assert tq[rpm == 1200.0] == pytest.approx(107.0)
     assert np.all(tq[rpm >= 6000] == 0) and tq.min() >= 0
     assert nl.engine_torque(0.0, 400.0) == 0.0  # unfuelled engine

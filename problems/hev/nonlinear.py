@@ -75,10 +75,11 @@ ENGINE_ENVELOPE = SmoothTable(_RPM * RPM_TO_RAD_S, _TORQUE)
 def engine_torque(throttle: float, omega: float) -> float:
     """tau_e = throttle * envelope(omega), N*m (omega in rad/s).
 
-    No fuelled torque at or below idle (1000 rpm: the engine must be spun up by the
-    generator, as a power-split hybrid starts its engine), full-throttle envelope of a
-    2ZR-FXE-class 1.8 L Atkinson engine from 1200 rpm to 5200 rpm, falling to zero at
-    6000 rpm (fuel cut); see data/README.md. Linear in the throttle; an unfuelled engine
+    No fuelled torque at rest or backwards; below 1200 rpm the full-load torque falls
+    linearly to 0 at rest (an engine at rest must be spun up to make torque, as a
+    power-split hybrid starts its engine); full-throttle envelope of a 2ZR-FXE-class 1.8 L
+    Atkinson engine from 1200 rpm to 5200 rpm, falling to zero at 6000 rpm (fuel cut); see
+    data/README.md and ASSUMPTIONS.md section 4. Linear in the throttle; an unfuelled engine
     (throttle 0) gives no torque.
     """
     return throttle * ENGINE_ENVELOPE(omega)
@@ -88,9 +89,6 @@ def engine_torque_gradient(throttle: float, omega: float) -> tuple[float, float]
     """(d tau_e / d throttle, d tau_e / d omega)."""
     return ENGINE_ENVELOPE(omega), throttle * ENGINE_ENVELOPE.derivative(omega)
 
-
-#: Engine idle speed, rad/s (1000 rpm): no fuelled torque at or below it.
-ENGINE_IDLE_RAD_S = 1000.0 * RPM_TO_RAD_S
 
 # -- one-way clutch on the engine shaft (not in the supplement; ASSUMPTIONS.md) -------------
 #: Lock damping of the one-way clutch, N*m*s: reverse torque T holds the shaft at about

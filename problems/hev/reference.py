@@ -55,8 +55,8 @@ VALIDATION_NOTES = (
     "",
     "* **The powertrain can no longer cheat** (`problems/hev/ASSUMPTIONS.md`, \"A powertrain "
     "that cannot cheat\"): a one-way clutch stops the engine turning backwards, the engine "
-    "gives no fuelled torque at or below its 1000 rpm idle (it must be spun up by the "
-    "generator), the rectifier's gates open the generator's circuit at duty 0, and a run "
+    "gives no fuelled torque at rest (its full-load torque ramps from 0 at rest to the "
+    "table at 1200 rpm, so it must be spun up by the generator), the rectifier's gates open the generator's circuit at duty 0, and a run "
     "whose SOC leaves [0, 1] ends as failed and is not scored.",
     "* **The controller** (README, \"Decisions where the paper is silent\"; the variants "
     "table shows each departure's effect): the prediction is the exact zero-order-hold step "

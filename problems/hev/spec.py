@@ -27,6 +27,14 @@ FIGURE_STATES = ("battery.state_of_charge", "battery.surface_temperature",
 #: as much as a 1 rad/s speed error at phi_3 = 100. Chosen on 200 s UDDS runs: 1e-3 let SOC
 #: fall to 0.35, 1e-2 held it at 0.40 with a similar tracking error (see ASSUMPTIONS.md).
 BATTERY_CURRENT_WEIGHT = 1e-2
+#: MPC weight on (generator current / A)^2, reference 0. Without it nothing in the cost pins
+#: the engine-generator pair while the engine makes no net power: the unfuelled engine is a
+#: free flywheel whose speed the cost is indifferent to, so the MPC moved it by hundreds of
+#: rad/s through the rectifier duty (about 19 A per 0.001 of duty) on differences of
+#: rounding. Over 400 s of UDDS (second design), rerunning the plant at rtol 1e-6 instead of
+#: 1e-5 then moved J_en by 8-11 %; with this term, 1e-2 (a 100 A current costing like a
+#: 1 rad/s speed error at phi_3 = 100), by less than 0.01 % (ASSUMPTIONS.md section 13).
+GENERATOR_CURRENT_WEIGHT = 1e-2
 #: MPC reference and weight for SOC (charge sustaining; another open entry of Lambda_x,c).
 #: Off by default: 1e5 (an SOC error of 0.1 costing like a 3 rad/s speed error) held SOC
 #: slightly better over 400 s but made the full UDDS worse (1.84 vs 1.46 mph mean error,
@@ -57,6 +65,7 @@ def control_spec() -> ControlSpec:
         bounds=bounds,
         regulated=tuple(r for r in (
             RegulatedState("battery.current", 0.0, BATTERY_CURRENT_WEIGHT),
+            RegulatedState("generator.current", 0.0, GENERATOR_CURRENT_WEIGHT),
             RegulatedState("battery.state_of_charge", SOC_REFERENCE, SOC_WEIGHT)) if r.weight > 0),
         ties=ties,
         energy_edges=tuple(f"{inst}.e{num}" for inst, num in control.ENERGY_EDGES),
