@@ -2,25 +2,29 @@
 "exact_hold"``).
 
 At each call the linearization ``C x' = A x + B u + r`` (``r = V x_s + W``) is reduced to its
-dynamic states by eliminating the algebraic ones, ``x_a = M x_d + N u + c``, which gives
-``x_d' = F x_d + G u + g``. The input is held over each step, so one step is exact for that
-linear model:
+dynamic states and discretized exactly for a held input (:mod:`ccdmpc.mpc.hold_maps`: one
+step and the step's mean state, for the energy price and the hold-mean battery current).
+Unlike Eq. (10)'s forward Euler (stable only for dt < 2 zeta / omega: 0.075 s for an
+engine-generator mode of period 2.35 s and damping 0.1, which the reduction then removes) or
+backward Euler (which damps that mode by 0.34 per 1 s step where the plant damps it by
+0.76), the exact step keeps every mode at every dt.
 
-    E(t) = expm([[F, G, g], [0, 0, 0]] t),   x_{j+1} = E(dt) [x_j; u_j; 1],
+The prediction is condensed onto the free inputs (:mod:`ccdmpc.mpc.condense`: states and
+tied inputs substituted forward). The QP's decision variables are the stacked inputs ``u``,
+per stage the *outputs* ``y_j`` (tracked and regulated states as weighted errors, bounded
+states) and the bound slacks ``S``:
 
-and each step's mean state (for the energy price and the hold-mean battery current) is the
-composite trapezoid rule over ``E(i dt / 64)``, i = 0..64, summed by doubling from one
-exponential: fast-decaying transients inside a step (modes of 0.05-1 s are kept) are
-integrated, which a three-point rule over the step is not. Unlike Eq. (10)'s forward Euler
-(stable only for dt < 2 zeta / omega: 0.075 s for an engine-generator mode of period 2.35 s
-and damping 0.1, which the reduction then removes) or backward Euler (which damps that mode
-by 0.34 per 1 s step where the plant damps it by 0.76), the exact step keeps every mode at
-every dt.
+    min  |y_track|^2 + |y_reg|^2 + sum w_b S^2 + input change and effort terms + price @ v
+    s.t. y_j = K_j u[free inputs of stages <= j] + k_j           (causal: K_j grows with j)
+         u_j[tied] = L_j u[free inputs of stages < j] + l_j
+         u_lower <= u_j[free] <= u_upper,   y_b + S >= lower,   y_b - S <= upper
 
-The states are substituted forward (condensed): the decision variables are the inputs,
-the bound slacks and the tracking errors; every predicted quantity the cost and constraints
-use is an affine function of the stacked inputs whose matrix is a DPP parameter. Declared
-once; each call computes numbers only.
+``K_j, k_j, L_j, l_j``, the price and the input bounds are DPP parameters; the tracking
+weight phi_3 is folded into ``K_j`` so that the quadratic objective is constant. ``S >= 0``
+is not imposed: it holds at the optimum (``S = max(0, lower - y_b, y_b - upper)``), so the
+optimum is the same with two rows fewer per bound. Declared once; each call computes numbers
+and goes through :class:`ccdmpc.mpc.lean.LeanClarabel` (cvxpy's own parameter-to-data map,
+one persistent Clarabel solver).
 """
 
 from __future__ import annotations
@@ -29,62 +33,17 @@ import time
 
 import cvxpy as cp
 import numpy as np
-import scipy.linalg as sla
 
 from ccdmpc.linearization.linearize import LinearModel
-from ccdmpc.mpc.problem import SUCCESS_STATUSES, CentralizedMPC, MPCPlan
+from ccdmpc.mpc.condense import Layout, condense
+from ccdmpc.mpc.hold_maps import exact_hold_maps
+from ccdmpc.mpc.lean import LeanClarabel
+from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 
-#: The step's mean is the trapezoid rule over 2**MEAN_DOUBLINGS sub-intervals.
-MEAN_DOUBLINGS = 6
+__all__ = ["ExactHoldMPC", "exact_hold_maps"]
 
-
-def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
-                    r: np.ndarray, method: str = "exact"):
-    """``(step, mean, (M, N, c))``: ``step`` is the top rows of ``E(dt)`` and ``mean`` of
-    the step's mean of ``E(t)`` (over ``[x_d, u, 1]``); ``M, N, c`` the algebraic map.
-
-    The retries for a linearization with a strongly unstable mode (e.g. an unloaded engine
-    on the steep part of its torque curve), whose exact powers over the horizon reach 1e10
-    and make the QP numerically infeasible: ``method = "clipped"`` caps the growth rate of
-    every mode at ``1 / dt`` (the eigenvalues' real parts, eigenvectors kept; every other
-    mode is exact), ``"backward_euler"`` is the backward-Euler step (its end state as the
-    step's mean)."""
-    A = lin.A.toarray()
-    B = lin.B.toarray()
-    n_d, m = dyn.size, B.shape[1]
-    if alg.size:
-        lu = sla.lu_factor(A[np.ix_(alg, alg)], check_finite=False)
-        K = sla.lu_solve(lu, np.hstack([A[np.ix_(alg, dyn)], B[alg], r[alg][:, None]]),
-                         check_finite=False)
-        M, N, c = -K[:, :n_d], -K[:, n_d:n_d + m], -K[:, -1]
-        A_da = A[np.ix_(dyn, alg)]
-        F, G, g = A[np.ix_(dyn, dyn)] + A_da @ M, B[dyn] + A_da @ N, r[dyn] + A_da @ c
-    else:
-        M, N, c = np.zeros((0, n_d)), np.zeros((0, m)), np.zeros(0)
-        F, G, g = A[np.ix_(dyn, dyn)], B[dyn], r[dyn]
-    inv_c = (1.0 / lin.C[dyn])[:, None]
-    q = n_d + m + 1
-    generator = np.zeros((q, q))
-    F = F * inv_c
-    if method == "clipped":
-        lam, vec = np.linalg.eig(F)
-        capped = np.minimum(lam.real, 1.0 / dt) + 1j * lam.imag
-        F = np.real(vec @ np.diag(capped) @ np.linalg.solve(vec, np.eye(n_d)))
-    generator[:n_d, :n_d] = F
-    generator[:n_d, n_d:n_d + m] = G * inv_c
-    generator[:n_d, -1] = g * inv_c[:, 0]
-    if method == "backward_euler":
-        step = sla.solve(np.eye(n_d) - dt * generator[:n_d, :n_d],
-                         np.hstack([np.eye(n_d), dt * generator[:n_d, n_d:]]))
-        return step, step, (M, N, c)
-    n_sub = 2 ** MEAN_DOUBLINGS
-    power = sla.expm(generator * (dt / n_sub))  # E(h)
-    total = np.eye(q)  # sum of E(i h), i < n, by doubling: S_2n = S_n + E(n h) S_n
-    for _ in range(MEAN_DOUBLINGS):
-        total = total + power @ total
-        power = power @ power
-    mean = (total + 0.5 * (power - np.eye(q))) / n_sub
-    return power[:n_d], mean[:n_d], (M, N, c)
+#: The maps of each attempt, in order (see :func:`exact_hold_maps`).
+METHODS = ("exact", "clipped", "backward_euler")
 
 
 class ExactHoldMPC(CentralizedMPC):
@@ -92,6 +51,13 @@ class ExactHoldMPC(CentralizedMPC):
 
     Parameters are those of :class:`CentralizedMPC`. The tracked, bounded and tied states
     must be dynamic in the prediction model; regulated states may be algebraic.
+
+    Attributes
+    ----------
+    last_timing : dict
+        Wall times (s) of the last call's parts: ``maps``, ``condense``, ``update``
+        (parameter values and cvxpy's parameter-to-data map), ``solve`` (Clarabel's own),
+        ``retrieve``; and ``iterations``, Clarabel's iterations summed over its attempts.
     """
 
     @property
@@ -99,7 +65,7 @@ class ExactHoldMPC(CentralizedMPC):
         return 1
 
     def _build(self, n: int, m: int, N: int) -> None:
-        spec = self.spec
+        spec, names = self.spec, list(self.model.state_names)
         self.implicit = True
         pos = {int(i): k for k, i in enumerate(self.dyn)}
         for label, index in [("tracked", self.track)] + \
@@ -107,162 +73,217 @@ class ExactHoldMPC(CentralizedMPC):
                 [("tied", int(i)) for i in self.tie_states]:
             if index not in pos:
                 raise ValueError(f"exact_hold MPC: the {label} state "
-                                 f"{self.model.state_names[index]!r} is algebraic")
-        names = list(self.model.state_names)
+                                 f"{names[index]!r} is algebraic")
         self.regulated = np.array([names.index(r.state) for r in spec.regulated], dtype=int)
-        self.pos = pos
-        nb, nt, nr, mN = len(spec.bounds), len(spec.ties), self.regulated.size, m * N
-        u = cp.Variable(mN, name="u")  # stage-major: u_0, u_1, ...
-        U = cp.reshape(u, (m, N), order="F")
+        alg_pos = {int(i): k for k, i in enumerate(self.alg)}
+        outputs = [self.track, *self.regulated.tolist(), *self.bound_states.tolist()]
+        self.layout = Layout(
+            m=m, horizon=N, free=self.free_inputs, tied=self.tie_inputs,
+            tie_pos=np.array([pos[int(i)] for i in self.tie_states], dtype=int),
+            tie_slope=np.array([t.slope for t in spec.ties], float),
+            tie_offset=np.array([t.offset for t in spec.ties], float),
+            out_dyn=np.array([pos.get(int(i), -1) for i in outputs], dtype=int),
+            out_alg=np.array([-1 if int(i) in pos else alg_pos[int(i)] for i in outputs],
+                             dtype=int))
+        nb, nq = len(spec.bounds), 1 + self.regulated.size
+        self.n_out = nq + nb
+        self.reg_scale = np.sqrt([r.weight for r in spec.regulated])
+        self.reg_ref = np.array([r.reference for r in spec.regulated], float)
+        nf, n_out = self.free_inputs.size, self.n_out
+        u = cp.Variable(m * N, name="u")  # stage-major: u_0, u_1, ...
+        y = cp.Variable(n_out * N, name="outputs")  # stage-major: y_0, y_1, ...
         self.u_var = u
-        self.p_track = cp.Parameter((N, mN), name="tracked_map")
-        self.p_track0 = cp.Parameter(N, name="tracked_offset")
-        self.p_ref = cp.Parameter(N + 1, name="reference")
-        self.p_weight = cp.Parameter(nonneg=True, name="tracking_weight")
-        self.p_ulast = cp.Parameter(m, name="u_last")
-        self.p_ulo = cp.Parameter((self.free_inputs.size, N), name="u_lower")
-        self.p_uhi = cp.Parameter((self.free_inputs.size, N), name="u_upper")
-        error = cp.Variable(N, name="tracking_error")
-        cons = [error == self.p_track @ u + self.p_track0 - self.p_ref[1:]]
-        objective = self.p_weight * cp.sum_squares(error)
-        if self.free_inputs.size:
-            cons += [U[self.free_inputs, :] >= self.p_ulo, U[self.free_inputs, :] <= self.p_uhi]
-        if nt:
-            self.p_tie = cp.Parameter((nt * N, mN), name="tied_state_map")
-            self.p_tie0 = cp.Parameter(nt * N, name="tied_state_offset")
-            slope = np.tile([t.slope for t in spec.ties], N)
-            offset = np.tile([t.offset for t in spec.ties], N)
-            tied = np.concatenate([k * m + self.tie_inputs for k in range(N)])
-            cons.append(u[tied] == offset + cp.multiply(slope, self.p_tie @ u + self.p_tie0))
-        if nr:
-            self.p_reg = cp.Parameter((nr * N, mN), name="regulated_map")
-            self.p_reg0 = cp.Parameter(nr * N, name="regulated_offset")
-            w = np.tile(np.sqrt([r.weight for r in spec.regulated]), N)
-            ref = np.tile([r.reference for r in spec.regulated], N)
-            objective = objective + cp.sum_squares(cp.multiply(
-                w, self.p_reg @ u + self.p_reg0 - ref))
+        self.p_out = [cp.Parameter((n_out, nf * (j + 1)), name=f"output_map_{j}")
+                      for j in range(N)]
+        self.p_out0 = [cp.Parameter(n_out, name=f"output_offset_{j}") for j in range(N)]
+        cons = [y[j * n_out:(j + 1) * n_out]
+                == self.p_out[j] @ u[self.layout.free_columns(j + 1)] + self.p_out0[j]
+                for j in range(N)]
+        self.p_tie, self.p_tie0 = [], []
+        for j in range(N if self.tie_inputs.size else 0):
+            self.p_tie0.append(cp.Parameter(self.tie_inputs.size, name=f"tied_offset_{j}"))
+            rhs = self.p_tie0[j]
+            if j:
+                self.p_tie.append(cp.Parameter((self.tie_inputs.size, nf * j),
+                                               name=f"tied_map_{j}"))
+                rhs = self.p_tie[-1] @ u[self.layout.free_columns(j)] + rhs
+            cons.append(u[j * m + self.tie_inputs] == rhs)
+        self.p_ulo = cp.Parameter(nf * N, name="u_lower")
+        self.p_uhi = cp.Parameter(nf * N, name="u_upper")
+        if nf:
+            free = self.layout.free_columns(N)
+            cons += [u[free] >= self.p_ulo, u[free] <= self.p_uhi]
+        weights = np.zeros(n_out)
+        weights[:nq] = 1.0  # tracked and regulated outputs carry their weights already
+        objective = cp.quad_form(y, np.diag(np.tile(weights, N)))
         if nb:
-            self.p_bound = cp.Parameter((nb * N, mN), name="bounded_map")
-            self.p_bound0 = cp.Parameter(nb * N, name="bounded_offset")
-            S = cp.Variable(nb * N, nonneg=True, name="slack")
-            lo = np.tile([b.lower for b in spec.bounds], N)
-            hi = np.tile([b.upper for b in spec.bounds], N)
-            xb = self.p_bound @ u + self.p_bound0
-            cons += [xb >= lo - S, xb <= hi + S]
-            objective = objective + cp.sum_squares(cp.multiply(
-                np.tile(np.sqrt([b.weight for b in spec.bounds]), N), S))
-        objective = objective + self._input_terms(U, m, N)
+            S = cp.Variable(nb * N, name="slack")
+            lo = np.array([b.lower for b in spec.bounds])
+            hi = np.array([b.upper for b in spec.bounds])
+            for j in range(N):
+                yb = y[j * n_out + nq:(j + 1) * n_out]
+                cons += [yb + S[j * nb:(j + 1) * nb] >= lo, yb - S[j * nb:(j + 1) * nb] <= hi]
+            objective = objective + cp.quad_form(
+                S, np.diag(np.tile([b.weight for b in spec.bounds], N)))
+        self.input_quadratic = input_quadratic(self, m, N)
+        if np.any(self.input_quadratic[0]):
+            objective = objective + cp.quad_form(u, self.input_quadratic[0])
         self.price = np.zeros(self.model.n_edges)
         for label, price in spec.energy_prices.items():
             self.price[self.model.edge_names.index(label)] = price
-        self.p_gu = None
-        if self.settings.energy_price_scale > 0 and np.any(self.price != 0):
-            self.p_gu = cp.Parameter(mN, name="energy_price")
-            objective = objective + self.p_gu @ u
+        self.priced = self.settings.energy_price_scale > 0 and bool(np.any(self.price != 0))
+        # every linear and constant term: energy price, the input terms' u_last parts
+        self.p_lin = cp.Parameter(m * N, name="linear_cost")
+        self.p_const = cp.Parameter(name="constant_cost")
+        objective = objective + self.p_lin @ u + self.p_const
         self.problem = cp.Problem(cp.Minimize(objective), cons)
         if not self.problem.is_dpp():
             raise RuntimeError("exact_hold MPC problem is not DPP")
         self.compile_count = 1
+        self.lean = LeanClarabel(self.problem, self.solver_attempts()[0])
+        self.last_timing: dict = {}
 
-    def _predict(self, step, mean, x0d, m: int, N: int):
-        """Affine maps of the stacked inputs: stage states ``x_j = a_j + B_j u`` (j = 0..N)
-        and step means ``xbar_j = abar_j + Bbar_j u`` (j = 0..N-1)."""
-        n_d = x0d.size
-        phi, gam, off = step[:, :n_d], step[:, n_d:n_d + m], step[:, -1]
-        phi_m, gam_m, off_m = mean[:, :n_d], mean[:, n_d:n_d + m], mean[:, -1]
-        a = [x0d]
-        Bs = [np.zeros((n_d, m * N))]
-        abar, Bbar = [], []
+    def parameter_values(self, maps, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
+                         reference: np.ndarray, tracking_weight: float) -> dict:
+        """Every parameter's value for one call's maps (``exact_hold_maps``' output)."""
+        step, mean, alg_map = maps
+        M, Nm, _ = alg_map
+        N, dt = self.settings.horizon, self.settings.dt_s
+        scale = np.concatenate([[np.sqrt(tracking_weight)], self.reg_scale,
+                                np.ones(len(self.spec.bounds))])
+        ref = np.zeros((N, self.n_out))
+        ref[:, 0] = np.asarray(reference, float)[1:N + 1]
+        ref[:, 1:1 + self.regulated.size] = self.reg_ref
+        g_d = g_in = None
+        if self.priced:
+            g_x, g_u, _ = self.model.edge_flow_gradient(lin.x, lin.u, lin.xs,
+                                                        self.prices_now(x_now))
+            g_d = g_x[self.dyn] + M.T @ g_x[self.alg]
+            g_in = g_u + Nm.T @ g_x[self.alg]
+        t0 = time.perf_counter()
+        cond = condense(self.layout, step, mean, alg_map, x_now[self.dyn], scale, ref, g_d,
+                        g_in)
+        self._condense_s = time.perf_counter() - t0
+        values = {}
         for j in range(N):
-            sel = np.zeros((m, m * N))
-            sel[:, j * m:(j + 1) * m] = np.eye(m)
-            abar.append(phi_m @ a[j] + off_m)
-            Bbar.append(phi_m @ Bs[j] + gam_m @ sel)
-            a.append(phi @ a[j] + off)
-            Bs.append(phi @ Bs[j] + gam @ sel)
-        return a, Bs, abar, Bbar
+            values[self.p_out[j]] = cond.out_map[j]
+            values[self.p_out0[j]] = cond.out_off[j]
+        for j, p in enumerate(self.p_tie0):
+            values[p] = cond.tie_off[j]
+        for j, p in enumerate(self.p_tie, start=1):
+            values[p] = cond.tie_map[j]
+        lo, hi = self.input_bounds(u_last)
+        values[self.p_ulo] = np.tile(lo[self.free_inputs], N)
+        values[self.p_uhi] = np.tile(hi[self.free_inputs], N)
+        _, lin_of_last, const_of_last = self.input_quadratic
+        linear = lin_of_last(u_last)
+        constant = const_of_last(u_last)
+        if self.priced:
+            factor = self.settings.energy_price_scale * dt
+            linear[self.layout.free_columns(N)] += factor * cond.price
+            constant += factor * cond.price_off
+        values[self.p_lin] = linear
+        values[self.p_const] = np.array(constant)
+        return values
 
     def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
               reference: np.ndarray, sinks: np.ndarray, tracking_weight: float) -> MPCPlan:
         """One call (same contract as :meth:`CentralizedMPC.solve`); the plan also carries
         each step's mean state (``hold_means``)."""
-        t0 = time.perf_counter()
-        dt = self.settings.dt_s
-        dyn, alg = self.dyn, self.alg
+        t_call = time.perf_counter()
         x_now = np.asarray(x_now, float)
+        u_last = np.asarray(u_last, float)
         r = lin.V @ np.asarray(sinks, float)[0] + lin.W
+        timing = dict.fromkeys(("maps", "condense", "update", "solve", "retrieve"), 0.0)
+        timing["iterations"] = 0
+        self.last_timing = timing
         plan = None
-        for method in ("exact", "clipped", "backward_euler"):
-            maps = exact_hold_maps(lin, dyn, alg, dt, r, method)
-            plan = self._solve_maps(maps, lin, x_now, u_last, reference, tracking_weight, t0)
+        for method in METHODS:
+            t0 = time.perf_counter()
+            maps = exact_hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method)
+            t1 = time.perf_counter()
+            values = self.parameter_values(maps, lin, x_now, u_last, reference,
+                                           tracking_weight)
+            timing["maps"] += t1 - t0
+            timing["condense"] += self._condense_s
+            timing["update"] += time.perf_counter() - t1 - self._condense_s
+            plan = self._solve_values(maps, values, x_now, t_call, timing)
             if plan.success:
-                if method != "exact":
+                if method != METHODS[0]:
                     self.retries += 1
                 return plan
         return plan
 
-    def _solve_maps(self, maps, lin, x_now, u_last, reference, tracking_weight, t0):
-        """Fill the parameters from one step's maps and solve."""
-        N, dt = self.settings.horizon, self.settings.dt_s
-        dyn, alg, pos, spec = self.dyn, self.alg, self.pos, self.spec
-        n, m = self.model.n_states, self.model.n_inputs
+    def _solve_values(self, maps, values: dict, x_now: np.ndarray, t_call: float,
+                      timing: dict) -> MPCPlan:
+        """Solve for one set of parameter values (base settings, then the retry's)."""
+        N, n, m = self.settings.horizon, self.model.n_states, self.model.n_inputs
+        setup = time.perf_counter() - t_call
+        result = None
+        for k, options in enumerate(self.solver_attempts()):
+            result = self.lean.solve(values, [self.u_var], options)
+            timing["update"] += result.update_s
+            timing["solve"] += result.solve_s
+            timing["iterations"] += result.iterations
+            if self.u_var in result.values:
+                if k:
+                    self.retries += 1
+                break
+        if self.u_var not in result.values:
+            return MPCPlan(False, result.status, np.full((N, m), np.nan),
+                           np.full((N + 1, n), np.nan), float("nan"), result.solve_s, setup)
+        t0 = time.perf_counter()
+        U = np.asarray(result.values[self.u_var]).reshape(N, m)
+        states, means = self.predicted(maps, x_now, U)
+        timing["retrieve"] += result.retrieve_s + time.perf_counter() - t0
+        return MPCPlan(True, result.status, U, states, result.objective, timing["solve"],
+                       setup, hold_means=means)
+
+    def predicted(self, maps, x_now: np.ndarray, U: np.ndarray):
+        """Predicted full states ``(N + 1, n)`` and step means ``(N, n)`` of inputs ``U``."""
         step, mean, (M, Nm, c) = maps
-        a, Bs, abar, Bbar = self._predict(step, mean, x_now[dyn], m, N)
-        k_tr = pos[self.track]
-        self.p_track.value = np.array([Bs[j + 1][k_tr] for j in range(N)])
-        self.p_track0.value = np.array([a[j + 1][k_tr] for j in range(N)])
-        if spec.ties:
-            rows = [pos[int(i)] for i in self.tie_states]
-            self.p_tie.value = np.vstack([Bs[j][rows] for j in range(N)])
-            self.p_tie0.value = np.concatenate([a[j][rows] for j in range(N)])
-        if spec.bounds:
-            rows = [pos[int(i)] for i in self.bound_states]
-            self.p_bound.value = np.vstack([Bs[j + 1][rows] for j in range(N)])
-            self.p_bound0.value = np.concatenate([a[j + 1][rows] for j in range(N)])
-        alg_pos = {int(i): k for k, i in enumerate(alg)}
-        if self.regulated.size:
-            maps, offsets = [], []
-            for j in range(N):
-                for i in self.regulated:
-                    i = int(i)
-                    if i in pos:
-                        maps.append(Bs[j + 1][pos[i]])
-                        offsets.append(a[j + 1][pos[i]])
-                    else:  # algebraic: M x_{j+1} + N u_j + c at the step's end
-                        row = M[alg_pos[i]] @ Bs[j + 1]
-                        row[j * m:(j + 1) * m] += Nm[alg_pos[i]]
-                        maps.append(row)
-                        offsets.append(M[alg_pos[i]] @ a[j + 1] + c[alg_pos[i]])
-            self.p_reg.value = np.array(maps)
-            self.p_reg0.value = np.array(offsets)
-        if self.p_gu is not None:
-            g_x, g_u, _ = self.model.edge_flow_gradient(lin.x, lin.u, lin.xs,
-                                                        self.prices_now(x_now))
-            g_d = g_x[dyn] + M.T @ g_x[alg]
-            g_in = g_u + Nm.T @ g_x[alg]
-            price = np.zeros(m * N)
-            for j in range(N):
-                price += g_d @ Bbar[j]
-                price[j * m:(j + 1) * m] += g_in
-            self.p_gu.value = self.settings.energy_price_scale * dt * price
-        self._set_call_parameters(reference, tracking_weight, u_last)
-        setup = time.perf_counter() - t0
-        status = self._solve_with_retry()
-        stats = self.problem.solver_stats
-        solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
-        if status not in SUCCESS_STATUSES or self.u_var.value is None:
-            return MPCPlan(False, str(status), np.full((N, m), np.nan),
-                           np.full((N + 1, n), np.nan), float("nan"), solve_s, setup)
-        uv = np.array(self.u_var.value)
-        U = uv.reshape(N, m)
+        n_d, m = self.dyn.size, U.shape[1]
+        N = U.shape[0]
         states = np.tile(x_now, (N + 1, 1))
-        means = np.zeros((N, n))
+        means = np.zeros((N, x_now.size))
+        xd = x_now[self.dyn]
         for j in range(N):
-            xd = a[j + 1] + Bs[j + 1] @ uv
-            states[j + 1, dyn] = xd
-            states[j + 1, alg] = M @ xd + Nm @ U[j] + c
-            xbar = abar[j] + Bbar[j] @ uv
-            means[j, dyn] = xbar
-            means[j, alg] = M @ xbar + Nm @ U[j] + c
-        return MPCPlan(True, str(status), U.copy(), states, float(self.problem.value),
-                       solve_s, setup, hold_means=means)
+            z = np.concatenate([xd, U[j], [1.0]])
+            means[j, self.dyn] = mean @ z
+            xd = step @ z
+            states[j + 1, self.dyn] = xd
+            states[j + 1, self.alg] = M @ xd + Nm @ U[j] + c
+            means[j, self.alg] = M @ means[j, self.dyn] + Nm @ U[j] + c
+        del n_d, m
+        return states, means
+
+
+def input_quadratic(mpc: CentralizedMPC, m: int, N: int):
+    """The input-change and input-effort terms of :meth:`CentralizedMPC._input_terms` as
+    ``u' Q u + l(u_last) @ u + c(u_last)`` over the stacked inputs: ``(Q, l, c)``."""
+    settings, model = mpc.settings, mpc.model
+    rng = mpc.input_range
+    Q = np.zeros((m * N, m * N))
+    rho = settings.input_change_weight if m else 0.0
+    if rho > 0:
+        D = np.eye(N) - np.eye(N, k=-1)  # (u_j - u_{j-1}), u_{-1} = u_last
+        Q += np.kron(D.T @ D, np.diag(rho / rng ** 2))
+    mpc.effort = np.zeros(m)
+    for name, weight in mpc.spec.input_effort.items():
+        mpc.effort[model.input_names.index(name)] = weight
+    eff = settings.input_effort_weight * mpc.effort / rng ** 2 \
+        if settings.input_effort_weight > 0 else np.zeros(m)
+    Q += np.kron(np.eye(N), np.diag(eff))
+    lower = model.input_lower
+
+    def linear(u_last):
+        out = np.tile(-2.0 * eff * lower, N)
+        if rho > 0:
+            out[:m] += -2.0 * rho * u_last / rng ** 2
+        return out
+
+    def constant(u_last):
+        c = float(N * np.sum(eff * lower ** 2))
+        return c + (float(rho * np.sum((u_last / rng) ** 2)) if rho > 0 else 0.0)
+
+    return Q, linear, constant

@@ -1,0 +1,137 @@
+"""The exact zero-order-hold maps of a linearization, and its reduction to dynamic states.
+
+A linearization ``C x' = A x + B u + r`` is reduced to its dynamic states by eliminating
+the algebraic ones, ``x_a = M x_d + N u + c``, which gives ``x_d' = F x_d + G u + g``. With
+the input held over a step of length ``dt`` and ``Z = dt [[F, G, g], [0, 0, 0]]`` (the
+generator over ``[x_d, u, 1]``), one step and the step's mean state are exactly
+
+    step = top rows of expm(Z) = [phi_0(X), phi_1(X) K],
+    mean = top rows of (1/dt) int_0^dt expm(Z t/dt) dt = top rows of phi_1(Z)
+         = [phi_1(X), phi_2(X) K],
+
+with ``X = dt F``, ``K = dt [G, g]`` and ``phi_k(X) = sum_i X^i / (i + k)!``. They are
+computed by scaling and squaring on the blocks (:func:`phi_blocks`): a Taylor polynomial at
+``X / 2^s``, then ``s`` doublings
+
+    phi_0(2X) = phi_0(X)^2,  phi_1(2X) = (I + phi_0(X)) phi_1(X) / 2,
+    [phi_1 K](2X, 2K) = (I + phi_0) [phi_1 K],
+    [phi_2 K](2X, 2K) = ((I + phi_0) [phi_2 K] + [phi_1 K]) / 2,
+
+which never forms the ``(n_d + n_u + 1)``-square generator: two ``n_d``-square products and
+two ``n_d x (n_u + 1)`` products a doubling. The same numbers as one exponential of Van
+Loan's augmented matrix ``[[Z, I], [0, 0]]`` (to rounding; see the tests), at about half the
+cost of the exponential of ``Z`` alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from ccdmpc.linearization.linearize import LinearModel
+
+#: Taylor polynomial of ``phi_2`` at ``||X / 2^s||_1 <= SCALED_NORM``: degree
+#: ``4 * TAYLOR_BLOCKS - 1``, evaluated by Paterson-Stockmeyer in powers of ``Y^4``; the first
+#: omitted term is ``1 / 22! < 1e-21`` relative.
+TAYLOR_BLOCKS = 5
+SCALED_NORM = 1.0
+
+
+def eliminate_algebraic(A: np.ndarray, B: np.ndarray, capacitance: np.ndarray,
+                        r: np.ndarray, dyn: np.ndarray, alg: np.ndarray):
+    """``(F, H, (M, N, c))``: ``x_d' = F x_d + H [u; 1]`` and ``x_a = M x_d + N u + c``.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Dense ``A_p`` (n, n) and ``B_p`` (n, m).
+    capacitance : ndarray
+        ``C_p`` (n,), nonzero on ``dyn``.
+    r : ndarray
+        Offset ``V_p x_s + W_p`` (n,).
+    dyn, alg : ndarray of int
+        Dynamic and algebraic states of the prediction model.
+    """
+    n_d, m = dyn.size, B.shape[1]
+    if alg.size:
+        lu = sla.lu_factor(A[np.ix_(alg, alg)], check_finite=False)
+        K = sla.lu_solve(lu, np.hstack([A[np.ix_(alg, dyn)], B[alg], r[alg][:, None]]),
+                         check_finite=False)
+        M, N, c = -K[:, :n_d], -K[:, n_d:n_d + m], -K[:, -1]
+        A_da = A[np.ix_(dyn, alg)]
+        F = A[np.ix_(dyn, dyn)] + A_da @ M
+        H = np.hstack([B[dyn], r[dyn][:, None]]) + A_da @ np.hstack([N, c[:, None]])
+    else:
+        M, N, c = np.zeros((0, n_d)), np.zeros((0, m)), np.zeros(0)
+        F, H = A[np.ix_(dyn, dyn)], np.hstack([B[dyn], r[dyn][:, None]])
+    inv_c = (1.0 / capacitance[dyn])[:, None]
+    return F * inv_c, H * inv_c, (M, N, c)
+
+
+def phi_blocks(X: np.ndarray, K: np.ndarray):
+    """``(phi_0(X), phi_1(X) K, phi_1(X), phi_2(X) K)`` by scaling and squaring (module
+    docstring)."""
+    n, k = X.shape[0], K.shape[1]
+    norm = float(np.abs(X).sum(axis=0).max()) if n else 0.0
+    s = max(0, int(np.ceil(np.log2(norm / SCALED_NORM)))) if norm > SCALED_NORM else 0
+    Y = X * 2.0 ** -s
+    diag = np.diag_indices(n)
+    factorial = np.cumprod(np.concatenate([[1.0], np.arange(1.0, 4 * TAYLOR_BLOCKS + 2)]))
+    c = 1.0 / factorial[2:]  # c[i] = 1 / (i + 2)!: phi_2(Y) = sum_i c[i] Y^i
+    Y2 = Y @ Y
+    Y3 = Y2 @ Y
+    Y4 = Y2 @ Y2
+    powers = (Y, Y2, Y3)
+
+    def block(j):
+        out = c[4 * j + 1] * powers[0] + c[4 * j + 2] * powers[1] + c[4 * j + 3] * powers[2]
+        out[diag] += c[4 * j]
+        return out
+
+    phi2 = block(TAYLOR_BLOCKS - 1)
+    for j in range(TAYLOR_BLOCKS - 2, -1, -1):
+        phi2 = Y4 @ phi2 + block(j)
+    phi1 = Y @ phi2
+    phi1[diag] += 1.0
+    expo = Y @ phi1
+    expo[diag] += 1.0
+    # W = [phi_1 | phi_1 K | phi_2 K] at the current scale (K scaled with X)
+    W = np.empty((n, n + 2 * k))
+    W[:, :n] = phi1
+    Ks = K * 2.0 ** -s
+    W[:, n:n + k] = phi1 @ Ks
+    W[:, n + k:] = phi2 @ Ks
+    for _ in range(s):
+        plus = expo.copy()
+        plus[diag] += 1.0
+        T = plus @ W
+        T[:, :n] *= 0.5
+        T[:, n + k:] += W[:, n:n + k]
+        T[:, n + k:] *= 0.5
+        W = T
+        expo = expo @ expo
+    return expo, W[:, n:n + k], W[:, :n], W[:, n + k:]
+
+
+def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
+                    r: np.ndarray, method: str = "exact"):
+    """``(step, mean, (M, N, c))``: ``step`` is the top rows of ``E(dt)`` and ``mean`` of
+    the step's mean of ``E(t)`` (over ``[x_d, u, 1]``); ``M, N, c`` the algebraic map.
+
+    The retries for a linearization with a strongly unstable mode (e.g. an unloaded engine
+    on the steep part of its torque curve), whose exact powers over the horizon reach 1e10
+    and make the QP numerically infeasible: ``method = "clipped"`` caps the growth rate of
+    every mode at ``1 / dt`` (the eigenvalues' real parts, eigenvectors kept; every other
+    mode is exact), ``"backward_euler"`` is the backward-Euler step (its end state as the
+    step's mean)."""
+    F, H, alg_map = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, dyn, alg)
+    n_d = dyn.size
+    if method == "clipped":
+        lam, vec = np.linalg.eig(F)
+        capped = np.minimum(lam.real, 1.0 / dt) + 1j * lam.imag
+        F = np.real(vec @ np.diag(capped) @ np.linalg.solve(vec, np.eye(n_d)))
+    if method == "backward_euler":
+        step = sla.solve(np.eye(n_d) - dt * F, np.hstack([np.eye(n_d), dt * H]))
+        return step, step, alg_map
+    expo, p1, phi1, p2 = phi_blocks(dt * F, dt * H)
+    return np.hstack([expo, p1]), np.hstack([phi1, p2]), alg_map

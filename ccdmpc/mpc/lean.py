@@ -1,0 +1,154 @@
+"""A lean hot path for a DPP cvxpy problem solved repeatedly with Clarabel.
+
+``problem.solve`` re-runs cvxpy's solving chain each call: parameter validation, the
+parameter-to-data map, the solver interface's data reformatting, a new (or updated)
+Clarabel solver and the inversion of every reduction. This module keeps the part that
+depends on parameter values only: the problem is compiled once
+(``problem.get_problem_data(solver=CLARABEL)``, cvxpy's own canonicalization), and each call
+
+1. writes the parameter values into cvxpy's flat parameter vector (its own column layout,
+   ``param_id_to_col``),
+2. maps it to the problem data with cvxpy's compiled parameter-to-data matrices
+   (``reduced_A`` / ``reduced_P`` / ``q`` of the ``ParamConeProg``: one sparse product each),
+3. hands the new values to one persistent ``clarabel.DefaultSolver`` (``update``: same
+   sparsity, no new symbolic factorization; presolve off, which Clarabel requires for data
+   updates and which changes nothing here, as no constraint row is infinite),
+4. reads the variables it was asked for out of the solution vector.
+
+The problem stays what cvxpy declared: its data are cvxpy's own (tested against
+``problem.get_problem_data`` on every parameter value set).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.lin_ops.lin_op import CONSTANT_ID
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+#: Clarabel statuses that carry a usable solution, and their cvxpy names.
+STATUSES = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
+
+
+@dataclass
+class LeanResult:
+    """One solve: cvxpy-style status, objective (with cvxpy's constant offset), the
+    requested variables' values, Clarabel's iterations and its own solve time (s), and the
+    wall times (s) of the parameter-to-data map and of the retrieval."""
+
+    status: str
+    objective: float
+    values: dict
+    iterations: int
+    solve_s: float
+    update_s: float
+    retrieve_s: float
+
+
+class LeanClarabel:
+    """cvxpy's compiled parameter-to-data map of ``problem`` and one Clarabel solver.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+        A DPP problem. Its parameters must carry no attributes that cvxpy reduces (e.g.
+        ``nonneg``, ``sparsity``), so that they enter its parameter vector as declared.
+    settings : dict
+        Clarabel settings of every first attempt (``presolve_enable`` and ``verbose`` are
+        forced off).
+    """
+
+    def __init__(self, problem: cp.Problem, settings: dict) -> None:
+        data, _, _ = problem.get_problem_data(cp.CLARABEL, solver_opts={})
+        prog = data["param_prob"]
+        self.prog = prog
+        self.parameters = problem.parameters()
+        for p in self.parameters:
+            if p.id not in prog.param_id_to_col:
+                raise ValueError(f"parameter {p.name()!r} was reduced by cvxpy (it carries an "
+                                 "attribute): the lean path needs it as declared")
+        self.columns = [(prog.param_id_to_col[p.id], p.size) for p in self.parameters]
+        self.param_vec = np.zeros(prog.total_param_size + 1)
+        self.param_vec[prog.param_id_to_col[CONSTANT_ID]] = 1.0  # the constant column
+        self.n = prog.x.size
+        prog.reduced_A.cache()
+        indices, indptr, shape = prog.reduced_A.problem_data_index
+        self.a_map = sp.csr_matrix(prog.reduced_A.reduced_mat)
+        self.a_count = int(indptr[-2])  # entries of A (CSC); the last column is b
+        self.b_rows = np.asarray(indices[indptr[-2]:indptr[-1]])
+        self.n_rows = shape[0]
+        A = sp.csc_matrix((np.ones(self.a_count), indices[:self.a_count], indptr[:-1]),
+                          shape=(shape[0], shape[1] - 1))
+        self.q_map = sp.csr_matrix(prog.q)
+        if prog.reduced_P.matrix_data is not None:
+            prog.reduced_P.cache()
+            p_map = prog.reduced_P.reduced_mat
+            if sp.csc_matrix(p_map)[:, :-1].nnz:
+                raise ValueError("the quadratic objective depends on parameters: fold them "
+                                 "into the constraint data (constant P)")
+            P, _ = prog.reduced_P.get_matrix_from_tensor(self.param_vec, with_offset=False)
+            self.P = sp.triu(sp.csc_matrix(P)).tocsc()
+        else:
+            self.P = sp.csc_matrix((self.n, self.n))
+        self.cones = dims_to_solver_cones(data["dims"])
+        self.base = dict(settings)
+        self.A_pattern = A
+        self.solver = None
+        self.offsets = {v.id: (prog.var_id_to_col[v.id], v.size) for v in problem.variables()
+                        if v.id in prog.var_id_to_col}
+        self.last_data = None
+
+    def _settings(self, options: dict) -> clarabel.DefaultSettings:
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.presolve_enable = False
+        for key, value in options.items():
+            setattr(s, key, value)
+        return s
+
+    def data(self, values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Clarabel's ``(A values, b, q, objective offset)`` for ``values`` (parameter ->
+        array), by cvxpy's parameter-to-data map."""
+        vec = self.param_vec
+        for p, (col, size) in zip(self.parameters, self.columns, strict=True):
+            vec[col:col + size] = np.ravel(values[p], order="F")
+        flat = self.a_map @ vec
+        b = np.zeros(self.n_rows)
+        b[self.b_rows] = flat[self.a_count:]
+        qd = self.q_map @ vec
+        return -flat[:self.a_count], b, qd[:-1], float(qd[-1])
+
+    def solve(self, values: dict, wanted, options: dict | None = None) -> LeanResult:
+        """Solve for ``values``; ``wanted`` are the variables to return; ``options``
+        (complete Clarabel settings) replace the base settings for this attempt only."""
+        t0 = time.perf_counter()
+        a, b, q, offset = self.data(values)
+        settings = self._settings(options if options is not None else self.base)
+        if self.solver is None:
+            A = self.A_pattern.copy()
+            A.data = a
+            self.solver = clarabel.DefaultSolver(self.P, q, A, b, self.cones, settings)
+        else:
+            self.solver.update(q=q, A=a, b=b, settings=settings)
+        t1 = time.perf_counter()
+        try:
+            sol = self.solver.solve()
+        except BaseException as exc:  # a panic in the solver: rebuild it next call
+            self.solver = None
+            return LeanResult(f"solver error: {exc}", float("nan"), {}, 0, 0.0, t1 - t0, 0.0)
+        t2 = time.perf_counter()
+        status = STATUSES.get(str(sol.status), f"solver status {sol.status}")
+        values_out = {}
+        if status in STATUSES.values():
+            x = np.asarray(sol.x)
+            for var in wanted:
+                col, size = self.offsets[var.id]
+                values_out[var] = x[col:col + size].reshape(var.shape, order="F")
+        return LeanResult(status, float(sol.obj_val) + offset, values_out,
+                          int(sol.iterations), float(sol.solve_time), t1 - t0,
+                          time.perf_counter() - t2)
