@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ccdmpc.mpc.hold_maps import HoldMaps
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -83,18 +85,16 @@ class Condensed:
     price_off: float
 
 
-def condense(layout: Layout, step: np.ndarray, mean: np.ndarray, alg_map, x0d: np.ndarray,
-             out_scale: np.ndarray, out_ref: np.ndarray, price_dyn: np.ndarray | None = None,
+def condense(layout: Layout, maps: HoldMaps, x0d: np.ndarray, out_scale: np.ndarray,
+             out_ref: np.ndarray, price_dyn: np.ndarray | None = None,
              price_in: np.ndarray | None = None) -> Condensed:
     """Substitute the prediction forward (module docstring).
 
     Parameters
     ----------
     layout : Layout
-    step, mean : ndarray
-        ``[Phi, Gamma, o]`` and the step's mean map, shape ``(n_d, n_d + m + 1)``.
-    alg_map : tuple
-        ``(M, N, c)`` of the algebraic states.
+    maps : HoldMaps
+        One step's maps and the algebraic map (:func:`ccdmpc.mpc.hold_maps.hold_maps`).
     x0d : ndarray
         Measured dynamic states.
     out_scale, out_ref : ndarray
@@ -106,17 +106,18 @@ def condense(layout: Layout, step: np.ndarray, mean: np.ndarray, alg_map, x0d: n
     """
     n_d, m, N, nf = x0d.size, layout.m, layout.horizon, layout.n_free
     nv = nf * N
+    step = maps.step
     phi, gam, off = step[:, :n_d], step[:, n_d:n_d + m], step[:, -1]
-    M, Nm, c = alg_map
+    M, Nm, c = maps.alg_map
     dyn_rows = np.flatnonzero(layout.out_dyn >= 0)
     alg_rows = np.flatnonzero(layout.out_alg >= 0)
     a, B = x0d.astype(float).copy(), np.zeros((n_d, nv))
     out_map, out_off, tie_map, tie_off = [], [], [], []
     price, price_off = np.zeros(nv), 0.0
     if price_dyn is not None:
-        row_x = price_dyn @ mean[:, :n_d]
-        row_u = price_dyn @ mean[:, n_d:n_d + m] + price_in
-        const = float(price_dyn @ mean[:, -1])
+        row_x = maps.mean_left(price_dyn[None, :])[0]
+        row_u = price_dyn @ maps.mean_input[:, :m] + price_in
+        const = float(price_dyn @ maps.mean_input[:, -1])
     for j in range(N):
         T = np.zeros((m, nv))
         T[layout.free, nf * j + np.arange(nf)] = 1.0

@@ -36,13 +36,13 @@ import numpy as np
 
 from ccdmpc.linearization.linearize import LinearModel
 from ccdmpc.mpc.condense import Layout, condense
-from ccdmpc.mpc.hold_maps import exact_hold_maps
+from ccdmpc.mpc.hold_maps import HoldMaps, exact_hold_maps, hold_maps
 from ccdmpc.mpc.lean import LeanClarabel
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 
 __all__ = ["ExactHoldMPC", "exact_hold_maps"]
 
-#: The maps of each attempt, in order (see :func:`exact_hold_maps`).
+#: The maps of each attempt, in order (see :func:`ccdmpc.mpc.hold_maps.hold_maps`).
 METHODS = ("exact", "clipped", "backward_euler")
 
 
@@ -64,8 +64,21 @@ class ExactHoldMPC(CentralizedMPC):
     def hold_stage_offset(self) -> int:
         return 1
 
+    def solver_attempts(self) -> list[dict]:
+        """Clarabel's option sets, in order: without iterative refinement (a third less
+        time an iteration here; its rare numerical failure is retried), then
+        :attr:`BASE_OPTIONS` with refinement, then the relaxed retry. Each set is complete:
+        one persistent solver runs them all."""
+        base, *rest = super().solver_attempts()
+        fast = {**base, "iterative_refinement_enable": False}
+        return [fast] + [{**options, "iterative_refinement_enable": True}
+                         for options in (base, *rest)]
+
     def _build(self, n: int, m: int, N: int) -> None:
         spec, names = self.spec, list(self.model.state_names)
+        if self.settings.solver != "CLARABEL":
+            raise ValueError("the exact_hold MPC solves with Clarabel (its lean path), not "
+                             f"{self.settings.solver!r}")
         self.implicit = True
         pos = {int(i): k for k, i in enumerate(self.dyn)}
         for label, index in [("tracked", self.track)] + \
@@ -143,11 +156,10 @@ class ExactHoldMPC(CentralizedMPC):
         self.lean = LeanClarabel(self.problem, self.solver_attempts()[0])
         self.last_timing: dict = {}
 
-    def parameter_values(self, maps, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
-                         reference: np.ndarray, tracking_weight: float) -> dict:
-        """Every parameter's value for one call's maps (``exact_hold_maps``' output)."""
-        step, mean, alg_map = maps
-        M, Nm, _ = alg_map
+    def parameter_values(self, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
+                         u_last: np.ndarray, reference: np.ndarray, tracking_weight: float) -> dict:
+        """Every parameter's value for one call's maps."""
+        M, Nm, _ = maps.alg_map
         N, dt = self.settings.horizon, self.settings.dt_s
         scale = np.concatenate([[np.sqrt(tracking_weight)], self.reg_scale,
                                 np.ones(len(self.spec.bounds))])
@@ -158,11 +170,11 @@ class ExactHoldMPC(CentralizedMPC):
         if self.priced:
             g_x, g_u, _ = self.model.edge_flow_gradient(lin.x, lin.u, lin.xs,
                                                         self.prices_now(x_now))
+            g_alg = g_x[self.alg]
             g_d = g_x[self.dyn] + M.T @ g_x[self.alg]
             g_in = g_u + Nm.T @ g_x[self.alg]
         t0 = time.perf_counter()
-        cond = condense(self.layout, step, mean, alg_map, x_now[self.dyn], scale, ref, g_d,
-                        g_in)
+        cond = condense(self.layout, maps, x_now[self.dyn], scale, ref, g_d, g_in)
         self._condense_s = time.perf_counter() - t0
         values = {}
         for j in range(N):
@@ -181,7 +193,8 @@ class ExactHoldMPC(CentralizedMPC):
         if self.priced:
             factor = self.settings.energy_price_scale * dt
             linear[self.layout.free_columns(N)] += factor * cond.price
-            constant += factor * cond.price_off
+            # the algebraic states' offset c enters the price as a constant
+            constant += factor * (cond.price_off + N * float(g_alg @ maps.alg_map[2]))
         values[self.p_lin] = linear
         values[self.p_const] = np.array(constant)
         return values
@@ -200,7 +213,7 @@ class ExactHoldMPC(CentralizedMPC):
         plan = None
         for method in METHODS:
             t0 = time.perf_counter()
-            maps = exact_hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method)
+            maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method)
             t1 = time.perf_counter()
             values = self.parameter_values(maps, lin, x_now, u_last, reference,
                                            tracking_weight)
@@ -239,22 +252,23 @@ class ExactHoldMPC(CentralizedMPC):
         return MPCPlan(True, result.status, U, states, result.objective, timing["solve"],
                        setup, hold_means=means)
 
-    def predicted(self, maps, x_now: np.ndarray, U: np.ndarray):
+    def predicted(self, maps: HoldMaps, x_now: np.ndarray, U: np.ndarray):
         """Predicted full states ``(N + 1, n)`` and step means ``(N, n)`` of inputs ``U``."""
-        step, mean, (M, Nm, c) = maps
-        n_d, m = self.dyn.size, U.shape[1]
-        N = U.shape[0]
-        states = np.tile(x_now, (N + 1, 1))
-        means = np.zeros((N, x_now.size))
-        xd = x_now[self.dyn]
+        M, Nm, c = maps.alg_map
+        N, n_d = U.shape[0], self.dyn.size
+        xd = np.empty((N + 1, n_d))
+        xd[0] = x_now[self.dyn]
+        held = np.hstack([U, np.ones((N, 1))])
+        drive = held @ maps.step[:, n_d:].T
         for j in range(N):
-            z = np.concatenate([xd, U[j], [1.0]])
-            means[j, self.dyn] = mean @ z
-            xd = step @ z
-            states[j + 1, self.dyn] = xd
-            states[j + 1, self.alg] = M @ xd + Nm @ U[j] + c
-            means[j, self.alg] = M @ means[j, self.dyn] + Nm @ U[j] + c
-        del n_d, m
+            xd[j + 1] = maps.step[:, :n_d] @ xd[j] + drive[j]
+        mean_d = maps.mean_right(xd[:N].T).T + held @ maps.mean_input.T
+        states = np.tile(x_now, (N + 1, 1))
+        states[1:, self.dyn] = xd[1:]
+        states[1:, self.alg] = xd[1:] @ M.T + U @ Nm.T + c
+        means = np.zeros((N, x_now.size))
+        means[:, self.dyn] = mean_d
+        means[:, self.alg] = mean_d @ M.T + U @ Nm.T + c
         return states, means
 
 

@@ -11,19 +11,24 @@ generator over ``[x_d, u, 1]``), one step and the step's mean state are exactly
 
 with ``X = dt F``, ``K = dt [G, g]`` and ``phi_k(X) = sum_i X^i / (i + k)!``. They are
 computed by scaling and squaring on the blocks (:func:`phi_blocks`): a Taylor polynomial at
-``X / 2^s``, then ``s`` doublings
+``Y = X / 2^s``, then ``s`` doublings
 
-    phi_0(2X) = phi_0(X)^2,  phi_1(2X) = (I + phi_0(X)) phi_1(X) / 2,
-    [phi_1 K](2X, 2K) = (I + phi_0) [phi_1 K],
-    [phi_2 K](2X, 2K) = ((I + phi_0) [phi_2 K] + [phi_1 K]) / 2,
+    phi_0(2Y) = phi_0(Y)^2,       phi_1(2Y) = (I + phi_0(Y)) phi_1(Y) / 2,
+    [phi_1 K](2Y, 2K) = (I + phi_0) [phi_1 K],
+    [phi_2 K](2Y, 2K) = ((I + phi_0) [phi_2 K] + [phi_1 K]) / 2,
 
-which never forms the ``(n_d + n_u + 1)``-square generator: two ``n_d``-square products and
-two ``n_d x (n_u + 1)`` products a doubling. The same numbers as one exponential of Van
-Loan's augmented matrix ``[[Z, I], [0, 0]]`` (to rounding; see the tests), at about half the
-cost of the exponential of ``Z`` alone.
+which never forms the ``(n_d + n_u + 1)``-square generator. ``phi_1(X)`` itself (the mean's
+state block) is not formed either: only products with it are needed (the energy price's row
+before the solve, the plan's mean states after it), and ``phi_1(2Y) = phi_1(Y) (I +
+phi_0(Y)) / 2`` applies it to rows or columns level by level from the kept ``phi_0`` of each
+level (:class:`HoldMaps`). A doubling then costs one ``n_d``-square product and one
+``n_d x 2 (n_u + 1)``. The numbers are those of one exponential of Van Loan's augmented
+matrix ``[[Z, I], [0, 0]]`` (to rounding; see the tests).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
@@ -68,9 +73,50 @@ def eliminate_algebraic(A: np.ndarray, B: np.ndarray, capacitance: np.ndarray,
     return F * inv_c, H * inv_c, (M, N, c)
 
 
+@dataclass
+class HoldMaps:
+    """One step's maps over ``[x_d, u, 1]``: ``x_{j+1} = step @ z`` and the step's mean
+    ``xbar_j = phi_1 x_j + mean_input @ [u; 1]``.
+
+    Attributes
+    ----------
+    step : ndarray, shape (n_d, n_d + m + 1)
+        ``[Phi, Gamma, o]``.
+    mean_input : ndarray, shape (n_d, m + 1)
+        The mean's input and offset block ``phi_2(X) K``.
+    alg_map : tuple
+        ``(M, N, c)``: ``x_a = M x_d + N u + c``.
+    """
+
+    step: np.ndarray
+    mean_input: np.ndarray
+    alg_map: tuple
+    phi1_base: np.ndarray  # phi_1 at the smallest scale, or phi_1 itself (no levels)
+    levels: list = field(default_factory=list)  # phi_0 of each level before its doubling
+
+    def mean_left(self, rows: np.ndarray) -> np.ndarray:
+        """``rows @ phi_1``."""
+        out = rows @ self.phi1_base
+        for expo in self.levels:
+            out = 0.5 * (out + out @ expo)
+        return out
+
+    def mean_right(self, cols: np.ndarray) -> np.ndarray:
+        """``phi_1 @ cols``."""
+        out = self.phi1_base @ cols
+        for expo in self.levels:
+            out = 0.5 * (out + expo @ out)
+        return out
+
+    @property
+    def mean(self) -> np.ndarray:
+        """The full mean map ``[phi_1, mean_input]``."""
+        return np.hstack([self.mean_right(np.eye(self.step.shape[0])), self.mean_input])
+
+
 def phi_blocks(X: np.ndarray, K: np.ndarray):
-    """``(phi_0(X), phi_1(X) K, phi_1(X), phi_2(X) K)`` by scaling and squaring (module
-    docstring)."""
+    """``(phi_0(X), phi_1(X) K, phi_2(X) K, phi_1(X / 2^s), levels)`` by scaling and
+    squaring (module docstring); ``levels`` are the ``phi_0`` before each doubling."""
     n, k = X.shape[0], K.shape[1]
     norm = float(np.abs(X).sum(axis=0).max()) if n else 0.0
     s = max(0, int(np.ceil(np.log2(norm / SCALED_NORM)))) if norm > SCALED_NORM else 0
@@ -95,28 +141,31 @@ def phi_blocks(X: np.ndarray, K: np.ndarray):
     phi1[diag] += 1.0
     expo = Y @ phi1
     expo[diag] += 1.0
-    # W = [phi_1 | phi_1 K | phi_2 K] at the current scale (K scaled with X)
-    W = np.empty((n, n + 2 * k))
-    W[:, :n] = phi1
     Ks = K * 2.0 ** -s
-    W[:, n:n + k] = phi1 @ Ks
-    W[:, n + k:] = phi2 @ Ks
+    W = np.hstack([phi1 @ Ks, phi2 @ Ks])  # [phi_1 K | phi_2 K] at the current scale
+    levels = []
     for _ in range(s):
-        plus = expo.copy()
-        plus[diag] += 1.0
-        T = plus @ W
-        T[:, :n] *= 0.5
-        T[:, n + k:] += W[:, n:n + k]
-        T[:, n + k:] *= 0.5
+        T = expo @ W
+        T += W
+        T[:, k:] += W[:, :k]
+        T[:, k:] *= 0.5
         W = T
+        levels.append(expo)
         expo = expo @ expo
-    return expo, W[:, n:n + k], W[:, :n], W[:, n + k:]
+    return expo, W[:, :k], W[:, k:], phi1, levels
 
 
 def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
                     r: np.ndarray, method: str = "exact"):
-    """``(step, mean, (M, N, c))``: ``step`` is the top rows of ``E(dt)`` and ``mean`` of
-    the step's mean of ``E(t)`` (over ``[x_d, u, 1]``); ``M, N, c`` the algebraic map.
+    """``(step, mean, (M, N, c))`` (see :func:`hold_maps`): ``step`` is the top rows of
+    ``E(dt)`` and ``mean`` of the step's mean of ``E(t)`` (over ``[x_d, u, 1]``)."""
+    maps = hold_maps(lin, dyn, alg, dt, r, method)
+    return maps.step, maps.mean, maps.alg_map
+
+
+def hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
+              r: np.ndarray, method: str = "exact") -> HoldMaps:
+    """The maps of one held step of the linearization ``lin`` (offset ``r``).
 
     The retries for a linearization with a strongly unstable mode (e.g. an unloaded engine
     on the steep part of its torque curve), whose exact powers over the horizon reach 1e10
@@ -132,6 +181,6 @@ def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: floa
         F = np.real(vec @ np.diag(capped) @ np.linalg.solve(vec, np.eye(n_d)))
     if method == "backward_euler":
         step = sla.solve(np.eye(n_d) - dt * F, np.hstack([np.eye(n_d), dt * H]))
-        return step, step, alg_map
-    expo, p1, phi1, p2 = phi_blocks(dt * F, dt * H)
-    return np.hstack([expo, p1]), np.hstack([phi1, p2]), alg_map
+        return HoldMaps(step, step[:, n_d:], alg_map, step[:, :n_d])
+    expo, p1, p2, phi1, levels = phi_blocks(dt * F, dt * H)
+    return HoldMaps(np.hstack([expo, p1]), p2, alg_map, phi1, levels)

@@ -138,7 +138,9 @@ class LeanClarabel:
         t1 = time.perf_counter()
         try:
             sol = self.solver.solve()
-        except BaseException as exc:  # a panic in the solver: rebuild it next call
+        except BaseException as exc:  # also a Rust panic (not an Exception): rebuild it
+            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                raise
             self.solver = None
             return LeanResult(f"solver error: {exc}", float("nan"), {}, 0, 0.0, t1 - t0, 0.0)
         t2 = time.perf_counter()

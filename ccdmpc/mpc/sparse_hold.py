@@ -1,0 +1,112 @@
+"""The exact-hold MPC's QP in sparse form: the reference its condensed form is tested against.
+
+The same discretization (one call's :class:`ccdmpc.mpc.hold_maps.HoldMaps`), the same cost
+and constraints as :class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`, written literally: the
+dynamic states of every stage are variables tied by ``x_{j+1} = Phi x_j + Gamma u_j + o``,
+the tied inputs by ``u_j[tied] = offset + slope x_j[tie]``, the slacks are nonnegative, and
+every cost term (tracking, regulation, soft bounds, input change and effort, energy price
+over the step's mean state) is written on the states and inputs it names. Built from
+numbers for one instance (no parameters) and solved by cvxpy's ordinary path.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from ccdmpc.linearization.linearize import LinearModel
+from ccdmpc.mpc.hold_maps import HoldMaps
+
+
+@dataclass(frozen=True)
+class SparseSolution:
+    """Status, objective (every constant included), inputs ``(N, m)`` and dynamic states
+    ``(N + 1, n_d)`` of the sparse form."""
+
+    status: str
+    objective: float
+    inputs: np.ndarray
+    dynamic_states: np.ndarray
+
+
+def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
+                      u_last: np.ndarray, reference: np.ndarray, tracking_weight: float,
+                      options: dict | None = None) -> SparseSolution:
+    """Solve the sparse form of ``mpc``'s QP (an :class:`ExactHoldMPC`) for one call.
+
+    Parameters
+    ----------
+    mpc : ExactHoldMPC
+        Supplies the model, spec, settings and the dynamic/algebraic split.
+    maps : HoldMaps
+        The call's maps (the same ones the condensed form uses).
+    lin, x_now, u_last, reference, tracking_weight
+        As for :meth:`ExactHoldMPC.solve`.
+    options : dict, optional
+        Clarabel settings (e.g. tight tolerances).
+    """
+    spec, settings, model = mpc.spec, mpc.settings, mpc.model
+    N, m, n_d = settings.horizon, model.n_inputs, mpc.dyn.size
+    pos = {int(i): k for k, i in enumerate(mpc.dyn)}
+    alg_pos = {int(i): k for k, i in enumerate(mpc.alg)}
+    M, Nm, c = maps.alg_map
+    mean = maps.mean
+    X = cp.Variable((n_d, N + 1), name="x")
+    U = cp.Variable((m, N), name="u")
+    cons = [X[:, 0] == np.asarray(x_now, float)[mpc.dyn]]
+    cost = 0
+    for j in range(N):
+        held = cp.hstack([X[:, j], U[:, j], np.ones(1)])
+        cons.append(X[:, j + 1] == maps.step @ held)
+    for k, tie in enumerate(spec.ties):
+        cons.append(U[int(mpc.tie_inputs[k]), :] == tie.offset
+                    + tie.slope * X[pos[int(mpc.tie_states[k])], :N])
+    lo, hi = mpc.input_bounds(np.asarray(u_last, float))
+    f = mpc.free_inputs
+    if f.size:
+        cons += [U[f, :] >= np.tile(lo[f][:, None], (1, N)),
+                 U[f, :] <= np.tile(hi[f][:, None], (1, N))]
+    cost = cost + tracking_weight * cp.sum_squares(
+        X[pos[mpc.track], 1:] - np.asarray(reference, float)[1:N + 1])
+    for reg in spec.regulated:
+        i = model.state_names.index(reg.state)
+        if i in pos:
+            value = X[pos[i], 1:]
+        else:
+            k = alg_pos[i]
+            value = M[k] @ X[:, 1:] + Nm[k] @ U + c[k]
+        cost = cost + reg.weight * cp.sum_squares(value - reg.reference)
+    if spec.bounds:
+        S = cp.Variable((len(spec.bounds), N), nonneg=True, name="slack")
+        for b, bound in enumerate(spec.bounds):
+            xb = X[pos[int(mpc.bound_states[b])], 1:]
+            cons += [xb >= bound.lower - S[b], xb <= bound.upper + S[b]]
+            cost = cost + bound.weight * cp.sum_squares(S[b])
+    rng = mpc.input_range
+    rho = settings.input_change_weight
+    if rho > 0:
+        previous = cp.hstack([np.asarray(u_last, float)[:, None], U[:, :N - 1]])
+        cost = cost + rho * cp.sum_squares(cp.multiply((1.0 / rng)[:, None], U - previous))
+    if settings.input_effort_weight > 0:
+        for name, weight in spec.input_effort.items():
+            k = model.input_names.index(name)
+            cost = cost + settings.input_effort_weight * weight / rng[k] ** 2 \
+                * cp.sum_squares(U[k, :] - model.input_lower[k])
+    if mpc.priced:
+        g_x, g_u, _ = model.edge_flow_gradient(lin.x, lin.u, lin.xs, mpc.prices_now(x_now))
+        scale = settings.energy_price_scale * settings.dt_s
+        for j in range(N):
+            xbar = mean @ cp.hstack([X[:, j], U[:, j], np.ones(1)])
+            xa = M @ xbar + Nm @ U[:, j] + c  # the algebraic states' step mean
+            cost = cost + scale * (g_x[mpc.dyn] @ xbar + g_x[mpc.alg] @ xa + g_u @ U[:, j])
+    problem = cp.Problem(cp.Minimize(cost), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status tells
+        problem.solve(solver=cp.CLARABEL, **(options or {}))
+    ok = problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    return SparseSolution(str(problem.status), float(problem.value) if ok else float("nan"),
+                          np.array(U.value).T if ok else np.full((N, m), np.nan),
+                          np.array(X.value).T if ok else np.full((N + 1, n_d), np.nan))

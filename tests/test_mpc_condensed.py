@@ -1,0 +1,181 @@
+"""The condensed exact-hold MPC against references: its sparse form, cvxpy's own path and
+an independent matrix exponential.
+
+Instances: six MPC calls captured from a closed loop of the HEV base design over the first
+300 s of UDDS (``tests/data/hev_mpc_instances.npz``: the linearization point, the reference,
+the sinks, phi_3, and the prediction model's algebraic set); the linearization is recomputed
+from them.
+"""
+
+from pathlib import Path
+
+import cvxpy as cp
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from ccdmpc.linearization import linearize
+from ccdmpc.mpc import MPCSettings, make_mpc
+from ccdmpc.mpc.exact_hold import ExactHoldMPC
+from ccdmpc.mpc.hold_maps import eliminate_algebraic, hold_maps
+from ccdmpc.mpc.sparse_hold import solve_sparse_hold
+from ccdmpc.study.evaluate import problem_model
+from ccdmpc_problems.hev import BASE_DESIGN
+
+DATA = np.load(Path(__file__).parent / "data" / "hev_mpc_instances.npz")
+CALLS = range(DATA["x"].shape[0])
+#: Tight Clarabel settings for the comparisons (both forms).
+TIGHT = {"max_iter": 400, "tol_gap_abs": 1e-13, "tol_gap_rel": 1e-15, "tol_feas": 1e-13,
+         "tol_ktratio": 1e-11, "static_regularization_constant": 1e-10}
+
+
+@pytest.fixture(scope="module")
+def hev():
+    model, spec = problem_model("hev", BASE_DESIGN)
+    mpc = make_mpc(model, spec, MPCSettings(), DATA["prediction_algebraic"])
+    assert isinstance(mpc, ExactHoldMPC)
+    return model, spec, mpc
+
+
+def instance(model, k):
+    """``(lin, x_now, u_last, reference, sinks, phi_3)`` of captured call ``k``."""
+    lin = linearize(model, DATA["x"][k], DATA["u"][k], DATA["xs"][k])
+    return lin, DATA["x"][k], DATA["u"][k], DATA["reference"][k], DATA["sinks"][k], \
+        float(DATA["weight"][k])
+
+
+def maps_of(mpc, lin, sinks, method="exact"):
+    r = lin.V @ np.asarray(sinks)[0] + lin.W
+    return hold_maps(lin, mpc.dyn, mpc.alg, mpc.settings.dt_s, r, method)
+
+
+@pytest.mark.parametrize("k", CALLS)
+def test_condensed_optimum_equals_the_sparse_form_of_the_same_discretization(hev, k):
+    model, spec, mpc = hev
+    tight = [{**TIGHT, "iterative_refinement_enable": True}]
+    lin, x, u, ref, sinks, w = instance(model, k)
+    original = mpc.solver_attempts
+    mpc.solver_attempts = lambda: tight
+    try:
+        plan = mpc.solve(lin, x, u, ref, sinks, w)
+    finally:
+        mpc.solver_attempts = original
+    sparse = solve_sparse_hold(mpc, maps_of(mpc, lin, sinks), lin, x, u, ref, w, TIGHT)
+    assert plan.success and sparse.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    assert plan.objective == pytest.approx(sparse.objective, rel=1e-8)
+    applied = mpc.settings.inputs_applied
+    error = np.abs(plan.inputs[:applied] - sparse.inputs[:applied]) / mpc.input_range
+    assert error.max() <= 1e-6
+    # the plan's predicted dynamic states are the sparse form's states (same inputs)
+    scale = 1.0 + np.abs(sparse.dynamic_states[:applied + 1])
+    assert np.all(np.abs(plan.states[:applied + 1, mpc.dyn]
+                         - sparse.dynamic_states[:applied + 1]) <= 1e-4 * scale)
+
+
+@pytest.mark.parametrize("k", [0, 3])
+def test_lean_data_are_cvxpys_problem_data(hev, k):
+    """The lean path's Clarabel data are exactly what cvxpy's own chain produces."""
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks, w = instance(model, k)
+    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref, w)
+    for p, v in values.items():
+        p.value = v
+    data, _, inverse = mpc.problem.get_problem_data(cp.CLARABEL)
+    a, b, q, offset = mpc.lean.data(values)
+    A = mpc.lean.A_pattern.copy()
+    A.data = a
+    assert abs(A - data["A"]).max() <= 1e-12 * max(1.0, abs(data["A"]).max())
+    np.testing.assert_allclose(b, data["b"], rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(q, data["c"], rtol=1e-13, atol=1e-12)
+    assert offset == pytest.approx(inverse[-1]["offset"], rel=1e-13, abs=1e-12)
+    assert abs(mpc.lean.P - sp_triu(data["P"])).max() == 0.0
+
+
+def sp_triu(P):
+    import scipy.sparse as sp
+
+    return sp.triu(sp.csc_matrix(P)).tocsc()
+
+
+def test_lean_solve_is_cvxpys_solve(hev):
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks, w = instance(model, 2)
+    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref, w)
+    options = {**TIGHT, "iterative_refinement_enable": True}
+    lean = mpc.lean.solve(values, [mpc.u_var], options)
+    for p, v in values.items():
+        p.value = v
+    mpc.problem.solve(solver=cp.CLARABEL, **options)
+    assert lean.objective == pytest.approx(mpc.problem.value, rel=1e-10)
+    applied = mpc.settings.inputs_applied * model.n_inputs  # (the last stages' are flat)
+    error = np.abs(lean.values[mpc.u_var] - mpc.u_var.value)[:applied]
+    assert np.max(error / np.tile(mpc.input_range, mpc.settings.inputs_applied)) <= 1e-6
+
+
+@pytest.mark.parametrize("k", [1, 4])
+def test_hold_maps_are_van_loans_exponential(hev, k):
+    """Step and step mean equal one ``expm`` of ``[[Z, I], [0, 0]]`` (Van Loan)."""
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks, w = instance(model, k)
+    r = lin.V @ sinks[0] + lin.W
+    F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, mpc.dyn, mpc.alg)
+    n, q = F.shape[0], F.shape[0] + H.shape[1]
+    big = np.zeros((2 * q, 2 * q))
+    big[:n, :n], big[:n, n:q], big[:q, q:] = F, H, np.eye(q)  # dt = 1 s
+    E = sla.expm(big)
+    maps = maps_of(mpc, lin, sinks)
+    for ours, exact in ((maps.step, E[:n, :q]), (maps.mean, E[:n, q:])):
+        assert np.abs(ours - exact).max() <= 1e-9 * np.abs(exact).max()
+    rows = np.arange(3 * n, dtype=float).reshape(3, n)
+    np.testing.assert_allclose(maps.mean_left(rows), rows @ maps.mean[:, :n], rtol=1e-12,
+                               atol=1e-12 * np.abs(rows @ maps.mean[:, :n]).max())
+
+
+def test_a_failed_first_attempt_is_retried_and_counted_and_never_leaks(hev):
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks, w = instance(model, 3)
+    original = mpc.solver_attempts
+    first = {**original()[0], "max_iter": 1}
+    mpc.solver_attempts = lambda: [first, *original()[1:]]
+    before = mpc.retries
+    seen = []
+    solve = mpc.lean.solve
+
+    def recording(values, wanted, options=None):
+        out = solve(values, wanted, options)
+        seen.append(mpc.lean.solver.get_settings().max_iter)
+        return out
+
+    mpc.lean.solve = recording
+    try:
+        for _ in range(2):
+            assert mpc.solve(lin, x, u, ref, sinks, w).success
+    finally:
+        mpc.solver_attempts = original
+        del mpc.lean.solve
+    assert mpc.retries == before + 2
+    assert seen == [1, 200, 1, 200]  # every call starts from its first attempt's settings
+
+
+def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
+    import ccdmpc.mpc.lean as lean_module
+
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks, w = instance(model, 0)
+
+    class Broken:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def update(self, **kwargs):
+            pass
+
+        def solve(self):
+            raise RuntimeError("forced failure")
+
+    monkeypatch.setattr(mpc.lean, "solver", Broken())
+    monkeypatch.setattr(lean_module.clarabel, "DefaultSolver", Broken)
+    plan = mpc.solve(lin, x, u, ref, sinks, w)
+    assert not plan.success and "forced failure" in plan.status
+    monkeypatch.undo()
+    assert mpc.solve(lin, x, u, ref, sinks, w).success  # the solver is rebuilt
