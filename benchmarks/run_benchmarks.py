@@ -4,8 +4,9 @@ Writes a Markdown report and a JSON file beside it. Figures are wall-clock times
 machine that ran it; nothing here is a test (these machines are noisy).
 
 Measured:
-* per MPC call: linearization; cvxpy parameter update + solve; a bare Clarabel solve of the
-  very same QP data (cvxpy's own problem data handed to Clarabel directly);
+* per MPC call, part by part (``benchmarks/mpc_parts.py``): linearization, hold maps,
+  condensing, parameter update, Clarabel's own solve, retrieval, iteration counts and the
+  floor of each part, side by side with the checkouts given by ``--compare``;
 * per evaluation: plant integration, MPC, linearization, objectives;
 * whole closed-loop evaluations of the base design for each phi_1 in {0.5, 1, 2, 3} s;
 * throughput with 1 and 2 worker processes, and peak memory per worker.
@@ -32,80 +33,7 @@ from ccdmpc.problem import problems_package  # noqa: E402
 
 problems_package()  # from a checkout: problems/ imports as ccdmpc_problems
 
-BASE = {"dt_s": 1.0, "epsilon": 0.25, "tracking_weight": 100.0}
-
-
-def _setup(dt_s: float = 1.0):
-    from ccdmpc.linearization import linearize
-    from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
-    from ccdmpc.study.evaluate import problem_model
-    from ccdmpc_problems.hev import BASE_DESIGN
-
-    model, spec = problem_model("hev", BASE_DESIGN)
-    u = model.input_nominal.copy()
-    for name, value in spec.initial_inputs.items():
-        u[model.input_names.index(name)] = value
-    xs = model.sink_values(0.0)
-    x = model.consistent(model.initial_state, u, xs)
-    settings = MPCSettings(dt_s=dt_s, discretization="forward_euler", band="additive",
-                           energy_price_scale=0.0)  # the sparse Eq. (11) form
-    lin = linearize(model, x, u, xs)
-    alg = choose_model_reduction(lin, dt_s, model.algebraic)
-    return model, spec, settings, x, u, xs, lin, CentralizedMPC(model, spec, settings, alg)
-
-
-def bench_mpc_call(repeats: int) -> dict:
-    """Linearization, cvxpy update+solve, bare Clarabel on the same data."""
-    import clarabel
-    import cvxpy as cp
-
-    from ccdmpc.linearization import linearize
-
-    model, spec, settings, x, u, xs, lin, mpc = _setup()
-    sinks = np.tile(xs, (settings.horizon, 1))
-    ref = np.linspace(0.0, 5.0, settings.horizon + 1)
-    mpc.solve(lin, x, u, ref, sinks, 100.0)  # compile once
-    lin_t, cvx_t, cvx_solver_t, bare_t, bare_solver_t = [], [], [], [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        lin = linearize(model, x, u, xs)
-        lin_t.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        plan = mpc.solve(lin, x, u, ref, sinks, 100.0)
-        cvx_t.append(time.perf_counter() - t0)
-        cvx_solver_t.append(plan.solve_s)
-        data, _, _ = mpc.problem.get_problem_data(cp.CLARABEL)
-        dims = data["dims"]
-        cones = []
-        if dims.zero:
-            cones.append(clarabel.ZeroConeT(dims.zero))
-        if dims.nonneg:
-            cones.append(clarabel.NonnegativeConeT(dims.nonneg))
-        for q in dims.soc:
-            cones.append(clarabel.SecondOrderConeT(q))
-        P = data.get("P")
-        import scipy.sparse as sp
-
-        P = sp.triu(P).tocsc() if P is not None else sp.csc_matrix((data["c"].size,) * 2)
-        s = clarabel.DefaultSettings()
-        s.verbose = False
-        t0 = time.perf_counter()
-        solver = clarabel.DefaultSolver(P, data["c"], data["A"].tocsc(), data["b"], cones, s)
-        sol = solver.solve()
-        bare_t.append(time.perf_counter() - t0)
-        bare_solver_t.append(sol.solve_time)
-    med = statistics.median
-    return {
-        "qp_variables": int(sum(v.size for v in mpc.problem.variables())),
-        "qp_constraint_rows": int(data["A"].shape[0]),
-        "linearize_ms": 1e3 * med(lin_t),
-        "cvxpy_update_and_solve_ms": 1e3 * med(cvx_t),
-        "cvxpy_solver_only_ms": 1e3 * med(cvx_solver_t),
-        "bare_clarabel_setup_and_solve_ms": 1e3 * med(bare_t),
-        "bare_clarabel_solver_only_ms": 1e3 * med(bare_solver_t),
-        "ratio_cvxpy_over_bare": med(cvx_t) / med(bare_t),
-        "repeats": repeats,
-    }
+from mpc_parts import bench_mpc_parts, render_mpc_parts  # noqa: E402
 
 
 def one_evaluation(args) -> dict:
@@ -251,7 +179,13 @@ def main() -> int:
     parser.add_argument("--until", type=float, default=None,
                         help="simulate only this much of UDDS per evaluation (default: all)")
     parser.add_argument("--repeats", type=int, default=3, help="whole-evaluation repeats")
-    parser.add_argument("--call-repeats", type=int, default=30)
+    parser.add_argument("--compare", nargs="*", default=[],
+                        help="other checkouts whose MPC call is timed side by side (e.g. "
+                        "an old commit's worktree)")
+    parser.add_argument("--parts-repeats", type=int, default=1,
+                        help="closed loops per checkout for the per-part table")
+    parser.add_argument("--only", choices=("all", "mpc-parts"), default="all",
+                        help="mpc-parts: only the per-part MPC table (printed, not written)")
     parser.add_argument("--parallel-evals", type=int, default=4)
     parser.add_argument("--accuracy-span", type=float, default=120.0,
                         help="seconds of UDDS replayed for the plant-accuracy table")
@@ -261,7 +195,11 @@ def main() -> int:
                           .cpu_count(), "platform": platform.platform()},
               "until_s": args.until, "repeats": args.repeats,
               "parallel_evals": args.parallel_evals}
-    report["mpc_call"] = bench_mpc_call(args.call_repeats)
+    report["mpc_parts"] = bench_mpc_parts(args.until, args.compare, args.parts_repeats)
+    if args.only == "mpc-parts":
+        print(json.dumps(report["mpc_parts"], indent=2))
+        print("\n".join(render_mpc_parts(report["mpc_parts"])))
+        return 0
     report["evaluation"] = bench_evaluations((0.5, 1.0, 2.0, 3.0), args.until, args.repeats)
     par_until = args.until if args.until is not None else 1369.0
     report["parallel"] = bench_parallel(par_until, args.parallel_evals)
@@ -277,23 +215,16 @@ def main() -> int:
 
 
 def render(r: dict) -> str:
-    c, ev, par = r["mpc_call"], r["evaluation"], r["parallel"]
+    ev, par = r["evaluation"], r["parallel"]
+    parts = r["mpc_parts"]["checkouts"]["this branch"]
     span = "full UDDS (1369 s)" if r["until_s"] is None else f"first {r['until_s']:g} s of UDDS"
     lines = [
         "# Benchmarks", "",
         f"Regenerated by `make bench` ({r['machine']['cpus']} CPUs, Python "
         f"{r['machine']['python']}); medians; wall-clock on this machine. Evaluations: {span}; "
         f"{r.get('repeats', '?')} repeats per phi_1, {r.get('parallel_evals', '?')} evaluations "
-        "per throughput run.",
-        "", "## Per MPC call (base design, phi_1 = 1 s)", "",
-        f"QP: {c['qp_variables']} variables, {c['qp_constraint_rows']} constraint rows.", "",
-        "| step | median |", "|---|---|",
-        f"| linearization | {c['linearize_ms']:.2f} ms |",
-        f"| cvxpy parameter update + solve | {c['cvxpy_update_and_solve_ms']:.2f} ms |",
-        f"| of which Clarabel (reported) | {c['cvxpy_solver_only_ms']:.2f} ms |",
-        f"| bare Clarabel, same QP data (setup + solve) | "
-        f"{c['bare_clarabel_setup_and_solve_ms']:.2f} ms |",
-        f"| **cvxpy path / bare solver** (target <= 1.3) | **{c['ratio_cvxpy_over_bare']:.2f}** |",
+        "per throughput run.", "",
+        *render_mpc_parts(r["mpc_parts"]),
         "", "## Closed-loop evaluations of the base design", "",
         "| phi_1 (s) | wall (s) | plant (s) | MPC (s) | linearize (s) | objectives (s) | "
         "MPC calls | failures | plant RHS | mean error (mph) |",
@@ -326,7 +257,8 @@ def render(r: dict) -> str:
               "| target | measured |", "|---|---|",
               f"| UDDS evaluation at phi_1 = 1 s <= 1.8 s | "
               f"{e1.get('wall_s', float('nan')):.1f} s ({span}) |",
-              f"| cvxpy path <= 1.3 x bare solver | {c['ratio_cvxpy_over_bare']:.2f} |",
+              f"| MPC call: cvxpy's part (update + retrieval) | "
+              f"{parts['update_ms'] + parts['retrieve_ms']:.2f} ms |",
               f"| parallel efficiency >= 90 % | {par['parallel_efficiency_2']:.0%} |",
               f"| peak memory <= 500 MB per worker | "
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",

@@ -55,9 +55,11 @@ class ExactHoldMPC(CentralizedMPC):
     Attributes
     ----------
     last_timing : dict
-        Wall times (s) of the last call's parts: ``maps``, ``condense``, ``update``
-        (parameter values and cvxpy's parameter-to-data map), ``solve`` (Clarabel's own),
-        ``retrieve``; and ``iterations``, Clarabel's iterations summed over its attempts.
+        Wall times (s) of the last call's parts: ``gradient`` (the energy price's gradient
+        of the edge flows at the linearization point), ``maps``, ``condense``, ``update``
+        (parameter values, cvxpy's parameter-to-data map and Clarabel's data update),
+        ``solve`` (Clarabel's own), ``retrieve``; and ``iterations``, Clarabel's iterations
+        summed over its attempts.
     """
 
     @property
@@ -167,15 +169,17 @@ class ExactHoldMPC(CentralizedMPC):
         ref[:, 0] = np.asarray(reference, float)[1:N + 1]
         ref[:, 1:1 + self.regulated.size] = self.reg_ref
         g_d = g_in = None
+        t0 = time.perf_counter()
         if self.priced:
             g_x, g_u, _ = self.model.edge_flow_gradient(lin.x, lin.u, lin.xs,
                                                         self.prices_now(x_now))
             g_alg = g_x[self.alg]
             g_d = g_x[self.dyn] + M.T @ g_x[self.alg]
             g_in = g_u + Nm.T @ g_x[self.alg]
-        t0 = time.perf_counter()
+        t1 = time.perf_counter()
+        self._gradient_s = t1 - t0
         cond = condense(self.layout, maps, x_now[self.dyn], scale, ref, g_d, g_in)
-        self._condense_s = time.perf_counter() - t0
+        self._condense_s = time.perf_counter() - t1
         values = {}
         for j in range(N):
             values[self.p_out[j]] = cond.out_map[j]
@@ -207,7 +211,8 @@ class ExactHoldMPC(CentralizedMPC):
         x_now = np.asarray(x_now, float)
         u_last = np.asarray(u_last, float)
         r = lin.V @ np.asarray(sinks, float)[0] + lin.W
-        timing = dict.fromkeys(("maps", "condense", "update", "solve", "retrieve"), 0.0)
+        timing = dict.fromkeys(("gradient", "maps", "condense", "update", "solve",
+                                "retrieve"), 0.0)
         timing["iterations"] = 0
         self.last_timing = timing
         plan = None
@@ -218,8 +223,9 @@ class ExactHoldMPC(CentralizedMPC):
             values = self.parameter_values(maps, lin, x_now, u_last, reference,
                                            tracking_weight)
             timing["maps"] += t1 - t0
+            timing["gradient"] += self._gradient_s
             timing["condense"] += self._condense_s
-            timing["update"] += time.perf_counter() - t1 - self._condense_s
+            timing["update"] += time.perf_counter() - t1 - self._condense_s - self._gradient_s
             plan = self._solve_values(maps, values, x_now, t_call, timing)
             if plan.success:
                 if method != METHODS[0]:

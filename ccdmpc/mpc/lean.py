@@ -38,8 +38,9 @@ STATUSES = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
 @dataclass
 class LeanResult:
     """One solve: cvxpy-style status, objective (with cvxpy's constant offset), the
-    requested variables' values, Clarabel's iterations and its own solve time (s), and the
-    wall times (s) of the parameter-to-data map and of the retrieval."""
+    requested variables' values, Clarabel's iterations, and the times (s, by
+    ``time.perf_counter``) of Clarabel's solve, of the parameter-to-data map with the data
+    update, and of the retrieval."""
 
     status: str
     objective: float
@@ -137,7 +138,7 @@ class LeanClarabel:
             self.solver.update(q=q, A=a, b=b, settings=settings)
         t1 = time.perf_counter()
         try:
-            sol = self.solver.solve()
+            sol = self.solver.solve()  # its time here: Clarabel's own (sol.solve_time)
         except BaseException as exc:  # also a Rust panic (not an Exception): rebuild it
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
@@ -152,5 +153,4 @@ class LeanClarabel:
                 col, size = self.offsets[var.id]
                 values_out[var] = x[col:col + size].reshape(var.shape, order="F")
         return LeanResult(status, float(sol.obj_val) + offset, values_out,
-                          int(sol.iterations), float(sol.solve_time), t1 - t0,
-                          time.perf_counter() - t2)
+                          int(sol.iterations), t2 - t1, t1 - t0, time.perf_counter() - t2)
