@@ -34,6 +34,9 @@ class JacobianPattern:
     select_b: np.ndarray
     select_v: np.ndarray
     diagonal_a: np.ndarray  # position of entry (i, i) inside the A values, per state
+    csr_a: tuple | None = None  # (order, indices, indptr) of A's values in CSR order
+    csr_b: tuple | None = None
+    csr_v: tuple | None = None
 
     @classmethod
     def of(cls, model: GraphModel) -> JacobianPattern:
@@ -51,8 +54,30 @@ class JacobianPattern:
         diag = np.full(n, -1)
         on_diag = np.flatnonzero(rows_a == cols_a)
         diag[rows_a[on_diag]] = on_diag
-        return cls(rows_a, cols_a, rows[sel_b], cols[sel_b] - n - n_s, rows[sel_v],
-                   cols[sel_v] - n, sel_a, sel_b, sel_v, diag)
+        rows_b, cols_b = rows[sel_b], cols[sel_b] - n - n_s
+        rows_v, cols_v = rows[sel_v], cols[sel_v] - n
+        return cls(rows_a, cols_a, rows_b, cols_b, rows_v, cols_v, sel_a, sel_b, sel_v, diag,
+                   _csr_layout(rows_a, cols_a, n), _csr_layout(rows_b, cols_b, n),
+                   _csr_layout(rows_v, cols_v, n))
+
+
+def _csr_layout(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple | None:
+    """``(order, indices, indptr)``: the values ``v[order]`` are the CSR data of the matrix
+    with entries ``(rows, cols)`` (None if an entry repeats: COO would sum them)."""
+    if len(set(zip(rows.tolist(), cols.tolist(), strict=True))) != rows.size:
+        return None
+    order = np.lexsort((cols, rows))
+    indptr = np.searchsorted(rows[order], np.arange(n_rows + 1)).astype(np.int32)
+    return order, cols[order].astype(np.int32), indptr
+
+
+def _sparse(values: np.ndarray, rows: np.ndarray, cols: np.ndarray, layout: tuple | None,
+            shape: tuple[int, int]) -> sp.csr_matrix:
+    """The CSR matrix of ``values`` at ``(rows, cols)`` (fast with a precomputed layout)."""
+    if layout is None:
+        return sp.csr_matrix((values, (rows, cols)), shape=shape)
+    order, indices, indptr = layout
+    return sp.csr_matrix((values[order], indices, indptr), shape=shape)
 
 
 @dataclass(frozen=True)
@@ -112,9 +137,9 @@ def linearize(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -
     b_values = values[pat.select_b]
     v_values = values[pat.select_v]
     n, m, n_s = model.n_states, model.n_inputs, model.n_sinks
-    A = sp.csr_matrix((a_values, (pat.rows_a, pat.cols_a)), shape=(n, n))
-    B = sp.csr_matrix((b_values, (pat.rows_b, pat.cols_b)), shape=(n, m))
-    V = sp.csr_matrix((v_values, (pat.rows_v, pat.cols_v)), shape=(n, n_s))
+    A = _sparse(a_values, pat.rows_a, pat.cols_a, pat.csr_a, (n, n))
+    B = _sparse(b_values, pat.rows_b, pat.cols_b, pat.csr_b, (n, m))
+    V = _sparse(v_values, pat.rows_v, pat.cols_v, pat.csr_v, (n, n_s))
     W = f - A @ x - B @ u - V @ xs
     return LinearModel(C=c, A=A, B=B, V=V, W=W, a_values=a_values, b_values=b_values,
                        v_values=v_values, pattern=pat, x=x, u=u, xs=xs,

@@ -105,42 +105,61 @@ def condense(layout: Layout, maps: HoldMaps, x0d: np.ndarray, out_scale: np.ndar
         (the algebraic states' gradient folded in); None: no energy term.
     """
     n_d, m, N, nf = x0d.size, layout.m, layout.horizon, layout.n_free
-    nv = nf * N
+    free, tied, tie_pos = layout.free, layout.tied, layout.tie_pos
+    slope, offset = layout.tie_slope, layout.tie_offset
     step = maps.step
-    phi, gam, off = step[:, :n_d], step[:, n_d:n_d + m], step[:, -1]
     M, Nm, c = maps.alg_map
+
+    def through_ties(rows):  # rows acting on u_j: their tied part as rows on x_j
+        out = np.zeros((rows.shape[0], n_d))
+        np.add.at(out.T, tie_pos, (rows[:, tied] * slope).T)
+        return out
+
+    # the step with the ties closed: x_{j+1} = phi_c x_j + gam_f u_j[free] + off_c
+    phi_c = step[:, :n_d] + through_ties(step[:, n_d:n_d + m])
+    gam_f = step[:, n_d:n_d + m][:, free]
+    off_c = step[:, -1] + step[:, n_d:n_d + m][:, tied] @ offset
     dyn_rows = np.flatnonzero(layout.out_dyn >= 0)
     alg_rows = np.flatnonzero(layout.out_alg >= 0)
+    k_alg = layout.out_alg[alg_rows]
+    if alg_rows.size:  # algebraic outputs: M x_{j+1} + N u_j + c at the step's end
+        n_alg_x = through_ties(Nm[k_alg])
+        n_alg_f = Nm[k_alg][:, free]
+        c_alg = c[k_alg] + Nm[k_alg][:, tied] @ offset
+    priced = price_dyn is not None
+    if priced:
+        row_u = price_dyn @ maps.mean_input[:, :m] + price_in
+        row_x = maps.mean_left(price_dyn[None, :])[0] + through_ties(row_u[None, :])[0]
+        const = float(price_dyn @ maps.mean_input[:, -1] + row_u[tied] @ offset)
+    nv = nf * N
     a, B = x0d.astype(float).copy(), np.zeros((n_d, nv))
     out_map, out_off, tie_map, tie_off = [], [], [], []
     price, price_off = np.zeros(nv), 0.0
-    if price_dyn is not None:
-        row_x = maps.mean_left(price_dyn[None, :])[0]
-        row_u = price_dyn @ maps.mean_input[:, :m] + price_in
-        const = float(price_dyn @ maps.mean_input[:, -1])
+    n_out = layout.out_dyn.size
     for j in range(N):
-        T = np.zeros((m, nv))
-        T[layout.free, nf * j + np.arange(nf)] = 1.0
-        t = np.zeros(m)
-        if layout.tied.size:
-            T[layout.tied] = layout.tie_slope[:, None] * B[layout.tie_pos]
-            t[layout.tied] = layout.tie_offset + layout.tie_slope * a[layout.tie_pos]
-            tie_map.append(T[layout.tied, :nf * j].copy())
-            tie_off.append(t[layout.tied].copy())
-        if price_dyn is not None:
-            price += row_x @ B + row_u @ T
-            price_off += float(row_x @ a + row_u @ t) + const
-        a = phi @ a + gam @ t + off
-        B = phi @ B + gam @ T
-        rows = np.empty((layout.out_dyn.size, nf * (j + 1)))
-        offs = np.empty(layout.out_dyn.size)
-        cols = slice(0, nf * (j + 1))
-        rows[dyn_rows] = B[layout.out_dyn[dyn_rows], cols]
-        offs[dyn_rows] = a[layout.out_dyn[dyn_rows]]
-        if alg_rows.size:  # algebraic: M x_{j+1} + N u_j + c at the step's end
-            k = layout.out_alg[alg_rows]
-            rows[alg_rows] = (M[k] @ B + Nm[k] @ T)[:, cols]
-            offs[alg_rows] = M[k] @ a + Nm[k] @ t + c[k]
+        now, nxt = slice(0, nf * j), slice(0, nf * (j + 1))
+        stage = slice(nf * j, nf * (j + 1))
+        if tied.size:
+            tie_map.append(slope[:, None] * B[tie_pos, now])
+            tie_off.append(offset + slope * a[tie_pos])
+        if priced:
+            price[now] += row_x @ B[:, now]
+            price[stage] += row_u[free]
+            price_off += float(row_x @ a) + const
+        B_next = np.zeros((n_d, nv))
+        B_next[:, now] = phi_c @ B[:, now]
+        B_next[:, stage] = gam_f
+        a_next = phi_c @ a + off_c
+        rows = np.empty((n_out, nf * (j + 1)))
+        offs = np.empty(n_out)
+        rows[dyn_rows] = B_next[layout.out_dyn[dyn_rows], nxt]
+        offs[dyn_rows] = a_next[layout.out_dyn[dyn_rows]]
+        if alg_rows.size:
+            rows[alg_rows] = M[k_alg] @ B_next[:, nxt]
+            rows[alg_rows, :nf * j] += n_alg_x @ B[:, now]
+            rows[alg_rows, nf * j:] += n_alg_f
+            offs[alg_rows] = M[k_alg] @ a_next + n_alg_x @ a + c_alg
         out_map.append(out_scale[:, None] * rows)
         out_off.append(out_scale * (offs - out_ref[j]))
+        a, B = a_next, B_next
     return Condensed(out_map, out_off, tie_map, tie_off, price, price_off)

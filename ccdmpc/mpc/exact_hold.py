@@ -36,7 +36,7 @@ import numpy as np
 
 from ccdmpc.linearization.linearize import LinearModel
 from ccdmpc.mpc.condense import Layout, condense
-from ccdmpc.mpc.hold_maps import HoldMaps, exact_hold_maps, hold_maps
+from ccdmpc.mpc.hold_maps import Eliminator, HoldMaps, exact_hold_maps, hold_maps
 from ccdmpc.mpc.lean import LeanClarabel
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 
@@ -156,6 +156,7 @@ class ExactHoldMPC(CentralizedMPC):
             raise RuntimeError("exact_hold MPC problem is not DPP")
         self.compile_count = 1
         self.lean = LeanClarabel(self.problem, self.solver_attempts()[0])
+        self.eliminator = Eliminator(self.pattern, self.dyn, self.alg, m)
         self.last_timing: dict = {}
 
     def parameter_values(self, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
@@ -218,7 +219,8 @@ class ExactHoldMPC(CentralizedMPC):
         plan = None
         for method in METHODS:
             t0 = time.perf_counter()
-            maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method)
+            maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method,
+                             self.eliminator)
             t1 = time.perf_counter()
             values = self.parameter_values(maps, lin, x_now, u_last, reference,
                                            tracking_weight)

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from ccdmpc.linearization.linearize import LinearModel
 
@@ -71,6 +72,74 @@ def eliminate_algebraic(A: np.ndarray, B: np.ndarray, capacitance: np.ndarray,
         F, H = A[np.ix_(dyn, dyn)], np.hstack([B[dyn], r[dyn][:, None]])
     inv_c = (1.0 / capacitance[dyn])[:, None]
     return F * inv_c, H * inv_c, (M, N, c)
+
+
+class Eliminator:
+    """:func:`eliminate_algebraic` for one model's fixed Jacobian pattern: the blocks are
+    scattered straight from the linearization's values (no sparse matrix, no fancy
+    indexing of a dense one).
+
+    Parameters
+    ----------
+    pattern : JacobianPattern
+    dyn, alg : ndarray of int
+        Dynamic and algebraic states of the prediction model.
+    m : int
+        Number of inputs.
+    """
+
+    def __init__(self, pattern, dyn: np.ndarray, alg: np.ndarray, m: int) -> None:
+        n = int(max(dyn.max(initial=-1), alg.max(initial=-1))) + 1
+        where = np.full(n, -1)
+        is_alg = np.zeros(n, dtype=bool)
+        is_alg[alg] = True
+        where[dyn] = np.arange(dyn.size)
+        where[alg] = np.arange(alg.size)
+        self.dyn, self.alg, self.m = dyn, alg, m
+        ra, ca = pattern.rows_a, pattern.cols_a
+        self.a_blocks = {}
+        for name, (rows_alg, cols_alg) in {"aa": (True, True), "ad": (True, False),
+                                           "da": (False, True), "dd": (False, False)}.items():
+            k = np.flatnonzero((is_alg[ra] == rows_alg) & (is_alg[ca] == cols_alg))
+            self.a_blocks[name] = (k, where[ra[k]], where[ca[k]])
+        rb, cb = pattern.rows_b, pattern.cols_b
+        self.b_blocks = {}
+        for name, rows_alg in (("a", True), ("d", False)):
+            k = np.flatnonzero(is_alg[rb] == rows_alg)
+            self.b_blocks[name] = (k, where[rb[k]], cb[k])
+
+    def __call__(self, lin: LinearModel, r: np.ndarray):
+        """``(F, H, (M, N, c))`` of :func:`eliminate_algebraic` for ``lin`` and offset
+        ``r``."""
+        na, nd, m = self.alg.size, self.dyn.size, self.m
+        sizes = {"a": na, "d": nd}
+        blocks = {}
+        for name, (k, i, j) in self.a_blocks.items():
+            block = np.zeros((sizes[name[0]], sizes[name[1]]))
+            block[i, j] = lin.a_values[k]
+            blocks[name] = block
+        rhs_a = np.zeros((na, nd + m + 1))  # [A_ad, B_a, r_a]
+        rhs_a[:, :nd] = blocks["ad"]
+        H = np.zeros((nd, m + 1))  # [B_d, r_d]
+        for name, target in (("a", rhs_a[:, nd:nd + m]), ("d", H[:, :m])):
+            k, i, j = self.b_blocks[name]
+            target[i, j] = lin.b_values[k]
+        rhs_a[:, -1] = r[self.alg]
+        H[:, -1] = r[self.dyn]
+        F = blocks["dd"]
+        if na:
+            lu, piv, info = lapack.dgetrf(blocks["aa"])
+            inverse, info_inv = lapack.dgetri(lu, piv)[:2] if info == 0 else (None, info)
+            if info or info_inv:
+                raise np.linalg.LinAlgError("the algebraic block is singular")
+            K = -(inverse @ rhs_a)  # LAPACK's inverse and one product: faster than getrs
+            F = F + blocks["da"] @ K[:, :nd]
+            H = H + blocks["da"] @ K[:, nd:]
+            M, N, c = K[:, :nd], K[:, nd:nd + m], K[:, -1]
+        else:
+            M, N, c = np.zeros((0, nd)), np.zeros((0, m)), np.zeros(0)
+        inv_c = (1.0 / lin.C[self.dyn])[:, None]
+        return F * inv_c, H * inv_c, (M, N, c)
 
 
 @dataclass
@@ -114,19 +183,32 @@ class HoldMaps:
         return np.hstack([self.mean_right(np.eye(self.step.shape[0])), self.mean_input])
 
 
+def scaling_exponent(X2: np.ndarray, X3: np.ndarray) -> int:
+    """The least ``s`` with ``alpha / 2^s <= SCALED_NORM``, ``alpha = max(||X^2||^(1/2),
+    ||X^3||^(1/3))`` (1-norms): every power ``Y^i``, i >= 2, is a product of squares and
+    at most one cube, so ``||Y^i|| <= (alpha / 2^s)^i`` bounds the Taylor tail (Al-Mohy and
+    Higham's argument); sharper than ``||X||`` for the non-normal linearizations here."""
+    if X2.size == 0:
+        return 0
+    alpha = max(float(np.abs(X2).sum(axis=0).max()) ** 0.5,
+                float(np.abs(X3).sum(axis=0).max()) ** (1.0 / 3.0))
+    return max(0, int(np.ceil(np.log2(alpha / SCALED_NORM)))) if alpha > SCALED_NORM else 0
+
+
 def phi_blocks(X: np.ndarray, K: np.ndarray):
     """``(phi_0(X), phi_1(X) K, phi_2(X) K, phi_1(X / 2^s), levels)`` by scaling and
     squaring (module docstring); ``levels`` are the ``phi_0`` before each doubling."""
     n, k = X.shape[0], K.shape[1]
-    norm = float(np.abs(X).sum(axis=0).max()) if n else 0.0
-    s = max(0, int(np.ceil(np.log2(norm / SCALED_NORM)))) if norm > SCALED_NORM else 0
+    X2 = X @ X
+    X3 = X2 @ X
+    s = scaling_exponent(X2, X3)
     Y = X * 2.0 ** -s
+    Y2 = X2 * 4.0 ** -s
+    Y3 = X3 * 8.0 ** -s
+    Y4 = Y2 @ Y2
     diag = np.diag_indices(n)
     factorial = np.cumprod(np.concatenate([[1.0], np.arange(1.0, 4 * TAYLOR_BLOCKS + 2)]))
     c = 1.0 / factorial[2:]  # c[i] = 1 / (i + 2)!: phi_2(Y) = sum_i c[i] Y^i
-    Y2 = Y @ Y
-    Y3 = Y2 @ Y
-    Y4 = Y2 @ Y2
     powers = (Y, Y2, Y3)
 
     def block(j):
@@ -164,7 +246,8 @@ def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: floa
 
 
 def hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
-              r: np.ndarray, method: str = "exact") -> HoldMaps:
+              r: np.ndarray, method: str = "exact",
+              eliminator: Eliminator | None = None) -> HoldMaps:
     """The maps of one held step of the linearization ``lin`` (offset ``r``).
 
     The retries for a linearization with a strongly unstable mode (e.g. an unloaded engine
@@ -172,8 +255,13 @@ def hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
     and make the QP numerically infeasible: ``method = "clipped"`` caps the growth rate of
     every mode at ``1 / dt`` (the eigenvalues' real parts, eigenvectors kept; every other
     mode is exact), ``"backward_euler"`` is the backward-Euler step (its end state as the
-    step's mean)."""
-    F, H, alg_map = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, dyn, alg)
+    step's mean). ``eliminator`` (built once for ``lin``'s pattern) does the algebraic
+    elimination faster; without it, :func:`eliminate_algebraic` does."""
+    if eliminator is None:
+        F, H, alg_map = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, dyn,
+                                            alg)
+    else:
+        F, H, alg_map = eliminator(lin, r)
     n_d = dyn.size
     if method == "clipped":
         lam, vec = np.linalg.eig(F)

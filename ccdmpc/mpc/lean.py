@@ -102,15 +102,20 @@ class LeanClarabel:
         self.solver = None
         self.offsets = {v.id: (prog.var_id_to_col[v.id], v.size) for v in problem.variables()
                         if v.id in prog.var_id_to_col}
-        self.last_data = None
+        self._settings_cache: dict = {}
+        self._current = None  # the option set the solver holds
 
-    def _settings(self, options: dict) -> clarabel.DefaultSettings:
-        s = clarabel.DefaultSettings()
-        s.verbose = False
-        s.presolve_enable = False
-        for key, value in options.items():
-            setattr(s, key, value)
-        return s
+    def _settings(self, options: dict) -> tuple[tuple, clarabel.DefaultSettings]:
+        """``(key, settings)`` for ``options``, built once per distinct option set."""
+        key = tuple(sorted(options.items()))
+        if key not in self._settings_cache:
+            s = clarabel.DefaultSettings()
+            s.verbose = False
+            s.presolve_enable = False
+            for name, value in options.items():
+                setattr(s, name, value)
+            self._settings_cache[key] = s
+        return key, self._settings_cache[key]
 
     def data(self, values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """Clarabel's ``(A values, b, q, objective offset)`` for ``values`` (parameter ->
@@ -129,13 +134,15 @@ class LeanClarabel:
         (complete Clarabel settings) replace the base settings for this attempt only."""
         t0 = time.perf_counter()
         a, b, q, offset = self.data(values)
-        settings = self._settings(options if options is not None else self.base)
+        key, settings = self._settings(options if options is not None else self.base)
         if self.solver is None:
             A = self.A_pattern.copy()
             A.data = a
             self.solver = clarabel.DefaultSolver(self.P, q, A, b, self.cones, settings)
-        else:
-            self.solver.update(q=q, A=a, b=b, settings=settings)
+        else:  # lists: Clarabel reads a numpy array element by element, 5x slower
+            extra = {"settings": settings} if key != self._current else {}
+            self.solver.update(q=q.tolist(), A=a.tolist(), b=b.tolist(), **extra)
+        self._current = key
         t1 = time.perf_counter()
         try:
             sol = self.solver.solve()  # its time here: Clarabel's own (sol.solve_time)
