@@ -26,19 +26,19 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "3"
+PINNED_VERSION = "4"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12466825896117799, "J_sc": 0.0, "J_en": 0.040030174152365844,
-          "mean_abs_speed_error_mph": 0.39013920802919694,
-          "supplied_MJ": 0.00023544265952440112, "brake_MJ": 0.0006120173372089179,
-          "soc_delta_corr": 0.9965553238858579, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.406003606532011, "J_sc": 0.0, "J_en": 0.03484562444613689,
-          "mean_abs_speed_error_mph": 2.529384752359711,
-          "supplied_MJ": 0.020008975402251498, "brake_MJ": 0.008084457154150366,
-          "soc_delta_corr": 0.981980609105655, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.12438691546274833, "J_sc": 0.0, "J_en": 0.03998689816812286,
+          "mean_abs_speed_error_mph": 0.3887381077323511,
+          "supplied_MJ": 0.0003086197330962959, "brake_MJ": 0.0004189264105919669,
+          "soc_delta_corr": 0.9965854084343599, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.406143170667847, "J_sc": 0.0, "J_en": 0.03482428176348638,
+          "mean_abs_speed_error_mph": 2.530313644096396,
+          "supplied_MJ": 0.02168532116054295, "brake_MJ": 0.008087127284499748,
+          "soc_delta_corr": 0.9816321770539556, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 
