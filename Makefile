@@ -33,6 +33,8 @@ test-all: $(STAMP)
 # throughput run (about 25 minutes here). The committed report used
 # BENCH_ARGS="--repeats 2 --parallel-evals 2" (16 minutes).
 # A quick look: make bench BENCH_ARGS="--until 60 --repeats 1 --parallel-evals 4"
+# The MPC call part by part only, against another checkout (printed, nothing written):
+# make bench BENCH_ARGS="--only mpc-parts --until 120 --compare /work/base-eb84cc9"
 BENCH_ARGS ?=
 bench: $(STAMP)
 	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md $(BENCH_ARGS)

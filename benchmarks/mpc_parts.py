@@ -155,17 +155,18 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
 
 
 def bench_mpc_parts(until_s: float | None, compare: list[str], repeats: int = 1,
-                    passes: int = 5) -> dict:
+                    passes: int = 5, clocks: tuple[str, ...] = ("cpu", "wall")) -> dict:
     """The per-part table's numbers: this checkout and each of ``compare``, alternately, in
-    CPU time (the table) and in wall time (the call totals)."""
+    CPU time (the table) and in wall time (the call totals; ``clocks`` may leave it out)."""
     until = 1369.0 if until_s is None else until_s
     names = ["this branch", *compare]
     paths = {"this branch": ROOT, **{p: Path(p) for p in compare}}
-    runs = {clock: {name: [] for name in names} for clock in ("cpu", "wall")}
+    clocks = ("cpu", *[c for c in clocks if c != "cpu"])
+    runs = {clock: {name: [] for name in names} for clock in clocks}
     with tempfile.TemporaryDirectory() as tmp:
         saved = str(Path(tmp) / "calls.npz")
         for rep in range(repeats):
-            for clock in ("cpu", "wall"):
+            for clock in clocks:
                 for name in names:
                     save = saved if (rep, clock, name) == (0, "cpu", "this branch") else None
                     runs[clock][name].append(run_probe(paths[name], until, save,
@@ -173,7 +174,8 @@ def bench_mpc_parts(until_s: float | None, compare: list[str], repeats: int = 1,
         floor = floors(saved, passes)
     return {"until_s": until, "repeats": repeats,
             "checkouts": {name: summarize(r) for name, r in runs["cpu"].items()},
-            "wall": {name: summarize(r) for name, r in runs["wall"].items()}, "floor": floor}
+            "wall": {name: summarize(r) for name, r in runs.get("wall", {}).items()},
+            "floor": floor}
 
 
 def render_mpc_parts(report: dict) -> list[str]:

@@ -184,6 +184,8 @@ def main() -> int:
                         "an old commit's worktree)")
     parser.add_argument("--parts-repeats", type=int, default=1,
                         help="closed loops per checkout for the per-part table")
+    parser.add_argument("--parts-clocks", nargs="+", choices=("cpu", "wall"),
+                        default=["cpu", "wall"], help="clocks of the per-part table's runs")
     parser.add_argument("--only", choices=("all", "mpc-parts"), default="all",
                         help="mpc-parts: only the per-part MPC table (printed, not written)")
     parser.add_argument("--parallel-evals", type=int, default=4)
@@ -195,7 +197,8 @@ def main() -> int:
                           .cpu_count(), "platform": platform.platform()},
               "until_s": args.until, "repeats": args.repeats,
               "parallel_evals": args.parallel_evals}
-    report["mpc_parts"] = bench_mpc_parts(args.until, args.compare, args.parts_repeats)
+    report["mpc_parts"] = bench_mpc_parts(args.until, args.compare, args.parts_repeats,
+                                          clocks=tuple(args.parts_clocks))
     if args.only == "mpc-parts":
         print(json.dumps(report["mpc_parts"], indent=2))
         print("\n".join(render_mpc_parts(report["mpc_parts"])))
@@ -321,18 +324,20 @@ PROFILE_NOTES = [
     "    eigenvalue within 1 %. It needs 40 % fewer right-hand sides than the default, but",
     "    the replay moves SOC by 3e-4, temperatures by 0.3 K and the battery current by 4 A.",
     "    It stays an option, off by default.",
-    "  * *Condensing the QP:* exact elimination of the 77 algebraic states of the prediction",
-    "    model, giving 345 variables instead of 730. It reached the same optimum to 1e-8, but",
-    "    Clarabel took 48 ms instead of 25 ms, because the dense condensed blocks fill the",
-    "    KKT factor.",
-    "  * *Clarabel settings:* without iterative refinement a call took 16-20 ms instead of",
-    "    26 ms, and with tolerances of 1e-6 it took 21 ms. Both change the numerics of a",
-    "    closed loop that is sensitive to them, so the defaults stay.",
+    "  * *Condensing the QP, first attempt:* exact elimination of the 77 algebraic states",
+    "    of the Euler prediction model (345 variables instead of 730) reached the same",
+    "    optimum, but Clarabel took 48 ms instead of 25 ms: dense condensed blocks fill the",
+    "    KKT factor. The exact-hold form condenses onto the free inputs with *causal* maps",
+    "    (a stage's outputs depend on its own and earlier inputs only), keeps one dense row",
+    "    per predicted output, and no dense row twice (the bounds act on output variables):",
+    "    Clarabel then takes about 0.09 ms an iteration (the per-part table above).",
+    "  * *Clarabel settings:* iterative refinement costs a third of each iteration; the",
+    "    exact-hold form runs without it and retries with it (`mpc_retries`). Equilibration,",
+    "    step fraction and regularization settings changed neither iterations nor time.",
     "  * *A `first_step` hint:* BDF rejects it down to 1e-6 s anyway.",
     "* **Why 1.8 s per evaluation is out of reach with this stack.**",
-    "  * A UDDS evaluation has 685 MPC calls. One parameterized cvxpy/Clarabel solve of the",
-    "    paper's QP (730 variables, 1019 rows) takes 16 interior-point iterations of about",
-    "    1.2 ms plus about 4 ms of setup, so the QPs alone need about 20 s.",
+    "  * A UDDS evaluation has 685 MPC calls; at 3-4 ms a call (its linearization included)",
+    "    the MPC needs 2-3 s, the floor of Clarabel's 13-14 iterations being about 1.2 ms.",
     "  * The BDF plant needs about 100 steps per held second, about 47 s over UDDS.",
     "  * Reaching 1.8 s would take a different integrator (for example an implicit",
     "    fixed-step scheme that steps over the transients), or a compiled QP solver with warm",
