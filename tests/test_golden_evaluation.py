@@ -31,14 +31,14 @@ RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12438691546274833, "J_sc": 0.0, "J_en": 0.03998689816812286,
-          "mean_abs_speed_error_mph": 0.3887381077323511,
-          "supplied_MJ": 0.0003086197330962959, "brake_MJ": 0.0004189264105919669,
-          "soc_delta_corr": 0.9965854084343599, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.406143170667847, "J_sc": 0.0, "J_en": 0.03482428176348638,
-          "mean_abs_speed_error_mph": 2.530313644096396,
-          "supplied_MJ": 0.02168532116054295, "brake_MJ": 0.008087127284499748,
-          "soc_delta_corr": 0.9816321770539556, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.12438697401844281, "J_sc": 0.0, "J_en": 0.03998690641269849,
+          "mean_abs_speed_error_mph": 0.38873842457002616,
+          "supplied_MJ": 0.0003086254781717427, "brake_MJ": 0.000418973202505683,
+          "soc_delta_corr": 0.9965854113430911, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.406143170602487, "J_sc": 0.0, "J_en": 0.0348242817630474,
+          "mean_abs_speed_error_mph": 2.530313644042164,
+          "supplied_MJ": 0.02168532115847004, "brake_MJ": 0.008087127282776259,
+          "soc_delta_corr": 0.9816321770543726, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 

@@ -14,12 +14,16 @@ the stacked free inputs, stage-major), and so is every state: ``x_j = a_j + B_j 
   the free inputs of stages ``<= j``;
 * the tied inputs of stage ``j`` as a map of the free inputs of stages ``< j``;
 * the energy price, linear in ``v`` with its constant.
+
+The ties are closed into the step first (``x_{j+1} = Phi_c x_j + Gamma_free u_j[free] +
+o_c``); the stage loop runs compiled (numba, ``cache=True``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ccdmpc.mpc.hold_maps import HoldMaps
@@ -131,35 +135,55 @@ def condense(layout: Layout, maps: HoldMaps, x0d: np.ndarray, out_scale: np.ndar
         row_u = price_dyn @ maps.mean_input[:, :m] + price_in
         row_x = maps.mean_left(price_dyn[None, :])[0] + through_ties(row_u[None, :])[0]
         const = float(price_dyn @ maps.mean_input[:, -1] + row_u[tied] @ offset)
-    nv = nf * N
-    a, B = x0d.astype(float).copy(), np.zeros((n_d, nv))
-    out_map, out_off, tie_map, tie_off = [], [], [], []
+    if not priced:
+        row_x, row_u, const = np.zeros(n_d), np.zeros(m), 0.0
+    if not alg_rows.size:
+        n_alg_x, n_alg_f, c_alg = np.zeros((0, n_d)), np.zeros((0, nf)), np.zeros(0)
+    outs, offs, ties, tie_offs, price, price_off = _forward(
+        np.ascontiguousarray(phi_c), np.ascontiguousarray(gam_f), off_c,
+        x0d.astype(float), N, dyn_rows, layout.out_dyn[dyn_rows], alg_rows,
+        np.ascontiguousarray(M[k_alg]), n_alg_x, np.ascontiguousarray(n_alg_f), c_alg,
+        tie_pos, slope, offset, priced, np.ascontiguousarray(row_x), row_u[free].copy(),
+        const, out_scale, out_ref)
+    return Condensed([outs[j, :, :nf * (j + 1)] for j in range(N)], list(offs),
+                     [ties[j, :, :nf * j] for j in range(N)] if tied.size else [],
+                     list(tie_offs) if tied.size else [], price, float(price_off))
+
+
+@numba.njit(cache=True, nogil=True)
+def _forward(phi_c, gam_f, off_c, x0, N, dyn_rows, dyn_pos, alg_rows, M_k, n_alg_x,
+             n_alg_f, c_alg, tie_pos, slope, offset, priced, row_x, row_u_free, const,
+             out_scale, out_ref):  # pragma: no cover - compiled
+    """The stage loop of :func:`condense`, compiled; maps padded to all ``N nf`` columns."""
+    n_d, nf = gam_f.shape
+    nv, n_out, nt = nf * N, out_scale.size, tie_pos.size
+    outs, offs = np.zeros((N, n_out, nv)), np.zeros((N, n_out))
+    ties, tie_offs = np.zeros((N, nt, nv)), np.zeros((N, nt))
     price, price_off = np.zeros(nv), 0.0
-    n_out = layout.out_dyn.size
+    a, B = x0.copy(), np.zeros((n_d, nv))
     for j in range(N):
-        now, nxt = slice(0, nf * j), slice(0, nf * (j + 1))
-        stage = slice(nf * j, nf * (j + 1))
-        if tied.size:
-            tie_map.append(slope[:, None] * B[tie_pos, now])
-            tie_off.append(offset + slope * a[tie_pos])
+        for t in range(nt):
+            ties[j, t] = slope[t] * B[tie_pos[t]]
+            tie_offs[j, t] = offset[t] + slope[t] * a[tie_pos[t]]
         if priced:
-            price[now] += row_x @ B[:, now]
-            price[stage] += row_u[free]
-            price_off += float(row_x @ a) + const
-        B_next = np.zeros((n_d, nv))
-        B_next[:, now] = phi_c @ B[:, now]
-        B_next[:, stage] = gam_f
+            price += row_x @ B
+            price[nf * j:nf * (j + 1)] += row_u_free
+            price_off += row_x @ a + const
+        B_next = phi_c @ B
+        B_next[:, nf * j:nf * (j + 1)] = gam_f
         a_next = phi_c @ a + off_c
-        rows = np.empty((n_out, nf * (j + 1)))
-        offs = np.empty(n_out)
-        rows[dyn_rows] = B_next[layout.out_dyn[dyn_rows], nxt]
-        offs[dyn_rows] = a_next[layout.out_dyn[dyn_rows]]
+        for r in range(dyn_rows.size):
+            outs[j, dyn_rows[r]] = B_next[dyn_pos[r]]
+            offs[j, dyn_rows[r]] = a_next[dyn_pos[r]]
         if alg_rows.size:
-            rows[alg_rows] = M[k_alg] @ B_next[:, nxt]
-            rows[alg_rows, :nf * j] += n_alg_x @ B[:, now]
-            rows[alg_rows, nf * j:] += n_alg_f
-            offs[alg_rows] = M[k_alg] @ a_next + n_alg_x @ a + c_alg
-        out_map.append(out_scale[:, None] * rows)
-        out_off.append(out_scale * (offs - out_ref[j]))
+            rows = M_k @ B_next + n_alg_x @ B
+            rows[:, nf * j:nf * (j + 1)] += n_alg_f
+            vals = M_k @ a_next + n_alg_x @ a + c_alg
+            for r in range(alg_rows.size):
+                outs[j, alg_rows[r]] = rows[r]
+                offs[j, alg_rows[r]] = vals[r]
+        for r in range(n_out):
+            outs[j, r] *= out_scale[r]
+            offs[j, r] = out_scale[r] * (offs[j, r] - out_ref[j, r])
         a, B = a_next, B_next
-    return Condensed(out_map, out_off, tie_map, tie_off, price, price_off)
+    return outs, offs, ties, tie_offs, price, price_off

@@ -22,14 +22,16 @@ state block) is not formed either: only products with it are needed (the energy 
 before the solve, the plan's mean states after it), and ``phi_1(2Y) = phi_1(Y) (I +
 phi_0(Y)) / 2`` applies it to rows or columns level by level from the kept ``phi_0`` of each
 level (:class:`HoldMaps`). A doubling then costs one ``n_d``-square product and one
-``n_d x 2 (n_u + 1)``. The numbers are those of one exponential of Van Loan's augmented
-matrix ``[[Z, I], [0, 0]]`` (to rounding; see the tests).
+``n_d x 2 (n_u + 1)``; the polynomial and the doublings run compiled (numba, ``cache=True``,
+BLAS products). The numbers are those of one exponential of Van Loan's augmented matrix
+``[[Z, I], [0, 0]]`` (to rounding; see the tests).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
@@ -161,21 +163,18 @@ class HoldMaps:
     mean_input: np.ndarray
     alg_map: tuple
     phi1_base: np.ndarray  # phi_1 at the smallest scale, or phi_1 itself (no levels)
-    levels: list = field(default_factory=list)  # phi_0 of each level before its doubling
+    levels: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # phi_0 of
+    # each level before its doubling
 
     def mean_left(self, rows: np.ndarray) -> np.ndarray:
         """``rows @ phi_1``."""
-        out = rows @ self.phi1_base
-        for expo in self.levels:
-            out = 0.5 * (out + out @ expo)
-        return out
+        out = np.ascontiguousarray(rows @ self.phi1_base)
+        return _levels_left(out, self.levels) if len(self.levels) else out
 
     def mean_right(self, cols: np.ndarray) -> np.ndarray:
         """``phi_1 @ cols``."""
-        out = self.phi1_base @ cols
-        for expo in self.levels:
-            out = 0.5 * (out + expo @ out)
-        return out
+        out = np.ascontiguousarray(self.phi1_base @ cols)
+        return _levels_right(out, self.levels) if len(self.levels) else out
 
     @property
     def mean(self) -> np.ndarray:
@@ -197,44 +196,67 @@ def scaling_exponent(X2: np.ndarray, X3: np.ndarray) -> int:
 
 def phi_blocks(X: np.ndarray, K: np.ndarray):
     """``(phi_0(X), phi_1(X) K, phi_2(X) K, phi_1(X / 2^s), levels)`` by scaling and
-    squaring (module docstring); ``levels`` are the ``phi_0`` before each doubling."""
-    n, k = X.shape[0], K.shape[1]
+    squaring (module docstring); ``levels[i]`` is the ``phi_0`` before doubling ``i``."""
+    k = K.shape[1]
     X2 = X @ X
     X3 = X2 @ X
     s = scaling_exponent(X2, X3)
-    Y = X * 2.0 ** -s
     Y2 = X2 * 4.0 ** -s
-    Y3 = X3 * 8.0 ** -s
-    Y4 = Y2 @ Y2
-    diag = np.diag_indices(n)
     factorial = np.cumprod(np.concatenate([[1.0], np.arange(1.0, 4 * TAYLOR_BLOCKS + 2)]))
-    c = 1.0 / factorial[2:]  # c[i] = 1 / (i + 2)!: phi_2(Y) = sum_i c[i] Y^i
-    powers = (Y, Y2, Y3)
-
-    def block(j):
-        out = c[4 * j + 1] * powers[0] + c[4 * j + 2] * powers[1] + c[4 * j + 3] * powers[2]
-        out[diag] += c[4 * j]
-        return out
-
-    phi2 = block(TAYLOR_BLOCKS - 1)
-    for j in range(TAYLOR_BLOCKS - 2, -1, -1):
-        phi2 = Y4 @ phi2 + block(j)
-    phi1 = Y @ phi2
-    phi1[diag] += 1.0
-    expo = Y @ phi1
-    expo[diag] += 1.0
-    Ks = K * 2.0 ** -s
-    W = np.hstack([phi1 @ Ks, phi2 @ Ks])  # [phi_1 K | phi_2 K] at the current scale
-    levels = []
-    for _ in range(s):
-        T = expo @ W
-        T += W
-        T[:, k:] += W[:, :k]
-        T[:, k:] *= 0.5
-        W = T
-        levels.append(expo)
-        expo = expo @ expo
+    expo, W, phi1, levels = _phi_kernel(
+        X * 2.0 ** -s, Y2, X3 * 8.0 ** -s, Y2 @ Y2, np.ascontiguousarray(K * 2.0 ** -s),
+        1.0 / factorial[2:], TAYLOR_BLOCKS, s)
     return expo, W[:, :k], W[:, k:], phi1, levels
+
+
+@numba.njit(cache=True, nogil=True)
+def _phi_kernel(Y, Y2, Y3, Y4, Ks, c, blocks, s):  # pragma: no cover - compiled
+    """The Taylor polynomials at ``Y`` (Paterson-Stockmeyer in ``Y^4``; ``c[i] =
+    1 / (i + 2)!``) and ``s`` doublings; the products are BLAS's (numba's ``@``)."""
+    n, k = Y.shape[0], Ks.shape[1]
+    j = blocks - 1
+    phi2 = c[4 * j + 1] * Y + c[4 * j + 2] * Y2 + c[4 * j + 3] * Y3
+    for i in range(n):
+        phi2[i, i] += c[4 * j]
+    for j in range(blocks - 2, -1, -1):
+        block = c[4 * j + 1] * Y + c[4 * j + 2] * Y2 + c[4 * j + 3] * Y3
+        for i in range(n):
+            block[i, i] += c[4 * j]
+        phi2 = Y4 @ phi2 + block
+    phi1 = Y @ phi2
+    for i in range(n):
+        phi1[i, i] += 1.0
+    expo = Y @ phi1
+    for i in range(n):
+        expo[i, i] += 1.0
+    W = np.empty((n, 2 * k))  # [phi_1 K | phi_2 K] at the current scale
+    W[:, :k] = phi1 @ Ks
+    W[:, k:] = phi2 @ Ks
+    levels = np.empty((s, n, n))
+    for level in range(s):
+        T = expo @ W
+        for a in range(n):
+            for b in range(k):
+                T[a, b] += W[a, b]
+                T[a, k + b] = ((T[a, k + b] + W[a, k + b]) + W[a, b]) * 0.5
+        levels[level] = expo
+        expo = expo @ expo
+        W = T
+    return expo, W, phi1, levels
+
+
+@numba.njit(cache=True, nogil=True)
+def _levels_left(out, levels):  # pragma: no cover - compiled
+    for i in range(levels.shape[0]):
+        out = 0.5 * (out + out @ levels[i])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _levels_right(out, levels):  # pragma: no cover - compiled
+    for i in range(levels.shape[0]):
+        out = 0.5 * (out + levels[i] @ out)
+    return out
 
 
 def exact_hold_maps(lin: LinearModel, dyn: np.ndarray, alg: np.ndarray, dt: float,
