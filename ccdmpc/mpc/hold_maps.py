@@ -247,6 +247,8 @@ def _phi_kernel(Y, Y2, Y3, Y4, Ks, c, blocks, s):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _levels_left(out, levels):  # pragma: no cover - compiled
+    """``out @ phi_1`` from ``out @ phi_1(Y)``: ``phi_1(2Y) = phi_1(Y) (I + phi_0(Y)) / 2``
+    level by level."""
     for i in range(levels.shape[0]):
         out = 0.5 * (out + out @ levels[i])
     return out
@@ -254,6 +256,7 @@ def _levels_left(out, levels):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _levels_right(out, levels):  # pragma: no cover - compiled
+    """``phi_1 @ out`` from ``phi_1(Y) @ out``, level by level."""
     for i in range(levels.shape[0]):
         out = 0.5 * (out + levels[i] @ out)
     return out
