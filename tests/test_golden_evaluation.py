@@ -26,19 +26,19 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "3"
+PINNED_VERSION = "4"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12466825896117799, "J_sc": 0.0, "J_en": 0.040030174152365844,
-          "mean_abs_speed_error_mph": 0.39013920802919694,
-          "supplied_MJ": 0.00023544265952440112, "brake_MJ": 0.0006120173372089179,
-          "soc_delta_corr": 0.9965553238858579, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.406003606532011, "J_sc": 0.0, "J_en": 0.03484562444613689,
-          "mean_abs_speed_error_mph": 2.529384752359711,
-          "supplied_MJ": 0.020008975402251498, "brake_MJ": 0.008084457154150366,
-          "soc_delta_corr": 0.981980609105655, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.12438697401844281, "J_sc": 0.0, "J_en": 0.03998690641269849,
+          "mean_abs_speed_error_mph": 0.38873842457002616,
+          "supplied_MJ": 0.0003086254781717427, "brake_MJ": 0.000418973202505683,
+          "soc_delta_corr": 0.9965854113430911, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.406143170602487, "J_sc": 0.0, "J_en": 0.0348242817630474,
+          "mean_abs_speed_error_mph": 2.530313644042164,
+          "supplied_MJ": 0.02168532115847004, "brake_MJ": 0.008087127282776259,
+          "soc_delta_corr": 0.9816321770543726, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 
