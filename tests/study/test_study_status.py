@@ -11,7 +11,7 @@ import time
 from ccdmpc.cli import main
 from ccdmpc.study.optimize import run_study
 
-SLOW = {"algorithm": {"pop_size": 6, "n_gen": 8}, "run": {"until_s": 8.0}}
+SLOW = {"algorithm": {"pop_size": 6, "n_gen": 60}, "run": {"until_s": 8.0}}
 
 
 def _progress_rows(store) -> int:
@@ -57,7 +57,7 @@ def test_status_of_a_study_running_in_another_process(manifest, tmp_path):
     text = shown.stdout
     assert still_running, "the study finished before status ran: make it longer"
     assert f"running (process {os.uname().nodename}:{proc.pid})" in text, text
-    m = re.search(r"generation (\d+)/8 done \S+: evaluations (\d+)/48 \(this session: "
+    m = re.search(r"generation (\d+)/60 done \S+: evaluations (\d+)/360 \(this session: "
                   r"simulated (\d+), from the store (\d+); failed (\d+)\)", text)
     assert m, text
     gen, done, simulated, from_store, failed = map(int, m.groups())
