@@ -17,6 +17,8 @@ gradient. Argument names are resolved when a system is composed:
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -67,15 +69,23 @@ class Nonlinear:
         return value, grad
 
 
-def offset_sigmoid(x: float) -> float:
-    """``f_sig(x) = 2 / (1 + exp(-x)) - 1`` (supplement Eq. 2), a smooth sign, = tanh(x/2)."""
-    return float(np.tanh(0.5 * x))
+def offset_sigmoid(x):
+    """``f_sig(x) = 2 / (1 + exp(-x)) - 1`` (supplement Eq. 2), a smooth sign, = tanh(x/2).
+
+    A float for a scalar, an array (elementwise) for an array.
+    """
+    if isinstance(x, np.ndarray):
+        return np.tanh(0.5 * x)
+    return math.tanh(0.5 * x)
 
 
-def offset_sigmoid_derivative(x: float) -> float:
-    """Derivative of :func:`offset_sigmoid`."""
-    t = np.tanh(0.5 * x)
-    return float(0.5 * (1.0 - t * t))
+def offset_sigmoid_derivative(x):
+    """Derivative of :func:`offset_sigmoid` (elementwise for an array)."""
+    if isinstance(x, np.ndarray):
+        t = np.tanh(0.5 * x)
+        return 0.5 * (1.0 - t * t)
+    t = math.tanh(0.5 * x)
+    return 0.5 * (1.0 - t * t)
 
 
 def _checked_table(x, y) -> tuple[np.ndarray, np.ndarray]:
@@ -115,18 +125,29 @@ class SmoothTable:
         self._first, self._last = float(self.y[0]), float(self.y[-1])
 
     def _interval(self, x: float) -> tuple[float, list]:
-        from bisect import bisect_right
-
         i = min(max(bisect_right(self._breaks, x) - 1, 0), len(self._coef) - 1)
         return x - self._breaks[i], self._coef[i]
 
-    def __call__(self, x: float) -> float:
+    def __call__(self, x):
+        if isinstance(x, np.ndarray):
+            return self._evaluate_array(x)
         if x <= self.lower:
             return self._first
         if x >= self.upper:
             return self._last
         dx, c = self._interval(x)
         return ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
+
+    def _evaluate_array(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` elementwise (the same operations, so the same numbers)."""
+        breaks = np.asarray(self._breaks)
+        coef = np.asarray(self._coef)
+        i = np.clip(np.searchsorted(breaks, x, side="right") - 1, 0, len(self._coef) - 1)
+        dx = x - breaks[i]
+        c = coef[i]
+        out = ((c[:, 0] * dx + c[:, 1]) * dx + c[:, 2]) * dx + c[:, 3]
+        out = np.where(x <= self.lower, self._first, out)
+        return np.where(x >= self.upper, self._last, out)
 
     def derivative(self, x: float) -> float:
         """d(value)/dx; 0 outside the table."""

@@ -13,6 +13,7 @@ from scipy.integrate import BDF, solve_ivp
 from scipy.linalg import lapack
 
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
+from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.quasi_steady import choose_quasi_steady
 
 
@@ -96,11 +97,17 @@ class Plant:
     model : GraphModel
         The plant model (its design already set). States are exchanged in its layout.
     settings : PlantSettings, optional
+    compiled : bool
+        Evaluate through :class:`~ccdmpc.model.hold_functions.HoldFunctions` (compiled
+        kernels); False uses :class:`GraphModel`'s Python path (the oracle).
     """
 
-    def __init__(self, model: GraphModel, settings: PlantSettings | None = None) -> None:
+    def __init__(self, model: GraphModel, settings: PlantSettings | None = None,
+                 compiled: bool = True) -> None:
         self.model = model
         self.settings = settings or PlantSettings()
+        self.compiled = compiled
+        self.last_functions: HoldFunctions | None = None
 
     @classmethod
     def at_operating_point(cls, model: GraphModel, settings: PlantSettings | None,
@@ -127,12 +134,16 @@ class Plant:
         model = self.model
         dyn = model.dynamic_index
         u = np.asarray(u, dtype=float)
+        functions = HoldFunctions(model, u) if self.compiled else None
+        self.last_functions = functions
+        if functions is not None and functions.s.supported:
+            rhs, jac = functions.rhs, functions.jac
+        else:
+            def rhs(t, xd):
+                return model.dynamic_derivative(xd, u, model.sink_values(t))
 
-        def rhs(t, xd):
-            return model.dynamic_derivative(xd, u, model.sink_values(t))
-
-        def jac(t, xd):
-            return model.dynamic_jacobian(xd, u, model.sink_values(t))
+            def jac(t, xd):
+                return model.dynamic_jacobian(xd, u, model.sink_values(t))
 
         try:
             sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method=LapackBDF, jac=jac,
@@ -146,7 +157,12 @@ class Plant:
         if not np.all(np.isfinite(xd)):
             return HoldResult(False, np.asarray(x, float), "non-finite state", sol.nfev, sol.njev)
         try:
-            full = model.full_state(xd, u, model.sink_values(t1))
+            if functions is not None and functions.s.supported:
+                functions.rhs(t1, xd)
+                full = functions.z[: model.n_states].copy()
+                functions.finish()
+            else:
+                full = model.full_state(xd, u, model.sink_values(t1))
         except AlgebraicSolveError as exc:
             return HoldResult(False, np.asarray(x, float), str(exc), sol.nfev, sol.njev)
         samples = None
