@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import BDF, solve_ivp
-from scipy.linalg import lapack
 
+from ccdmpc.model.bdf import CompiledBDF, LapackBDF, integrate  # noqa: F401 (re-exported)
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.quasi_steady import choose_quasi_steady
@@ -46,32 +45,6 @@ class PlantSettings:
             raise ValueError("rtol, atol and max_step_s must be > 0")
         if self.quasi_steady_below_s is not None and not self.quasi_steady_below_s > 0:
             raise ValueError("quasi_steady_below_s must be > 0 or None")
-
-
-_getrf, _getrs = lapack.dgetrf, lapack.dgetrs
-
-
-class LapackBDF(BDF):
-    """scipy's BDF with its dense LU factorization and solves called straight through LAPACK.
-
-    Same method, same steps, same numbers: only scipy's Python wrappers around ``getrf`` /
-    ``getrs`` (argument checks, array-API conversion), about half of each solve's time for
-    an 89-state system, are skipped. Used only with dense Jacobians.
-    """
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-
-        def lu(A):
-            self.nlu += 1
-            lu_, piv, _ = _getrf(A, overwrite_a=True)
-            return lu_, piv
-
-        def solve_lu(LU, b):
-            return _getrs(LU[0], LU[1], b, overwrite_b=True)[0]
-
-        self.lu = lu
-        self.solve_lu = solve_lu
 
 
 @dataclass(frozen=True)
@@ -145,17 +118,24 @@ class Plant:
             def jac(t, xd):
                 return model.dynamic_jacobian(xd, u, model.sink_values(t))
 
+        if sample_times is not None:
+            sample_times = np.asarray(sample_times, float)
+        solver = None
         try:
-            sol = solve_ivp(rhs, (t0, t1), np.asarray(x, float)[dyn], method=LapackBDF, jac=jac,
-                            rtol=self.settings.rtol, atol=self.settings.atol,
-                            max_step=self.settings.max_step_s, dense_output=True)
+            solver = CompiledBDF(rhs, t0, np.asarray(x, float)[dyn], t1, rhs=rhs, jac=jac,
+                                 rtol=self.settings.rtol, atol=self.settings.atol,
+                                 max_step=self.settings.max_step_s)
+            ok, message, step_times, step_states, samples = integrate(solver, sample_times)
         except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            return HoldResult(False, np.asarray(x, float), f"{type(exc).__name__}: {exc}", 0, 0)
-        if not sol.success:
-            return HoldResult(False, np.asarray(x, float), sol.message, sol.nfev, sol.njev)
-        xd = sol.y[:, -1]
+            n_rhs, n_jac = (0, 0) if solver is None else (solver.nfev, solver.njev)
+            return HoldResult(False, np.asarray(x, float), f"{type(exc).__name__}: {exc}",
+                              n_rhs, n_jac)
+        n_rhs, n_jac = solver.nfev, solver.njev
+        if not ok:
+            return HoldResult(False, np.asarray(x, float), message, n_rhs, n_jac)
+        xd = step_states[-1]
         if not np.all(np.isfinite(xd)):
-            return HoldResult(False, np.asarray(x, float), "non-finite state", sol.nfev, sol.njev)
+            return HoldResult(False, np.asarray(x, float), "non-finite state", n_rhs, n_jac)
         try:
             if functions is not None and functions.s.supported:
                 functions.rhs(t1, xd)
@@ -164,15 +144,11 @@ class Plant:
             else:
                 full = model.full_state(xd, u, model.sink_values(t1))
         except AlgebraicSolveError as exc:
-            return HoldResult(False, np.asarray(x, float), str(exc), sol.nfev, sol.njev)
-        samples = None
-        if sample_times is not None and len(sample_times):
-            sample_times = np.asarray(sample_times, float)
-            samples = sol.sol(sample_times).T
-            at_end = sample_times == sol.t[-1]
-            samples[at_end] = xd  # the final step itself, not its interpolant
-        return HoldResult(True, full, "ok", sol.nfev, sol.njev, sample_times, samples,
-                          sol.t[1:].copy(), sol.y[:, 1:].T.copy())
+            return HoldResult(False, np.asarray(x, float), str(exc), n_rhs, n_jac)
+        if samples is not None:
+            samples[sample_times == step_times[-1]] = xd  # the final step, not its interpolant
+        return HoldResult(True, full, "ok", n_rhs, n_jac, sample_times, samples, step_times,
+                          step_states)
 
     def simulate(self, t_eval: np.ndarray, x0: np.ndarray, inputs: np.ndarray):
         """Open-loop run: ``inputs[k]`` held on ``[t_eval[k], t_eval[k+1])``.
