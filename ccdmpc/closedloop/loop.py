@@ -67,12 +67,13 @@ def _grid(t0: float, t1: float, step: float) -> np.ndarray:
     return np.arange(first, last + 1) * step if last >= first else np.zeros(0)
 
 
-def _dense_hold(plant_model: GraphModel, t0: float, x0: np.ndarray, u: np.ndarray, result):
+def _dense_hold(plant: Plant, t0: float, x0: np.ndarray, u: np.ndarray, result):
     """Full states and edge flows at a hold's start (with its input), at its samples and at
     its accepted integrator steps (which resolve the fast transients), in time order.
 
     Returns the times, states, flows and the mask of the rows that are samples.
     """
+    plant_model = plant.model
     dyn = [np.asarray(x0)[plant_model.dynamic_index][None, :]]
     times = [np.array([t0])]
     for t, x in ((result.sample_times, result.samples), (result.step_times, result.step_states)):
@@ -81,10 +82,14 @@ def _dense_hold(plant_model: GraphModel, t0: float, x0: np.ndarray, u: np.ndarra
             dyn.append(np.asarray(x, float))
     t_all, first = np.unique(np.concatenate(times), return_index=True)
     x_all = np.concatenate(dyn)[first]
-    pairs = [plant_model.full_state_and_flows(xd, u, plant_model.sink_values(s))
-             for xd, s in zip(x_all, t_all, strict=True)]
     is_sample = np.isin(t_all, result.sample_times) if result.sample_times is not None \
         else np.zeros(t_all.size, bool)
+    functions = plant.last_functions
+    if functions is not None and np.array_equal(functions.u, u):
+        states, flows = functions.states_and_flows(x_all, t_all)
+        return t_all, states, flows, is_sample
+    pairs = [plant_model.full_state_and_flows(xd, u, plant_model.sink_values(s))
+             for xd, s in zip(x_all, t_all, strict=True)]
     return t_all, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), is_sample
 
 
@@ -237,7 +242,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                                            f"{result.message}"
                 break
             t_obj = time.perf_counter()
-            hold_t, hold_x, hold_flows, on_grid = _dense_hold(plant_model, t, x, u_next, result)
+            hold_t, hold_x, hold_flows, on_grid = _dense_hold(plant, t, x, u_next, result)
             audit.add_hold(hold_t, hold_x, hold_flows)
             check.add_hold(hold_t, hold_x)
             if np.any(on_grid):

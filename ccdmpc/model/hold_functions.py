@@ -13,7 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccdmpc.model.compiled import full_states_and_flows, jacobian_kernel, rhs_kernel
+from ccdmpc.model.compiled import (
+    full_states_and_flows,
+    jacobian_kernel,
+    rhs_kernel,
+    sparse_factors,
+)
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
@@ -117,6 +122,24 @@ def _generated_parameters(state_params, caps):
     return names["evaluate"], names["gradients"]
 
 
+def _vectorizes(function, args, n: int) -> bool:
+    """Whether ``function`` evaluates elementwise on arrays (checked once per model on
+    the first points it meets: the same values as scalar calls, to rounding)."""
+    k = min(n, 4)
+    columns = [np.broadcast_to(np.asarray(v, dtype=float), (n,))[:k] for v in args]
+    if not any(np.ndim(v) for v in args):
+        return False
+    try:
+        values = np.broadcast_to(np.asarray(function(*[v if np.ndim(a) else float(v[0])
+                                                       for v, a in zip(columns, args,
+                                                                       strict=True)]),
+                                            dtype=float), (k,))
+    except (TypeError, ValueError):
+        return False
+    scalar = [float(function(*[float(v[q]) for v in columns])) for q in range(k)]
+    return bool(np.allclose(values, scalar, rtol=1e-12, atol=0.0))
+
+
 class HoldFunctions:
     """Right-hand side, Jacobian and dense flows of ``model`` with the input ``u`` held.
 
@@ -153,7 +176,7 @@ class HoldFunctions:
         self.idx = np.concatenate([s.header, s.dyn, s.alg, np.zeros(na, dtype=np.int64)])
         self.work = np.empty(3 * n)
         self.jx = np.zeros((n, n))  # zero outside the structure, always
-        self.lu = None
+        self.lu = self._sparse_lu = None
         self._set_factorization()
         self.n_fallback = 0
 
@@ -177,6 +200,7 @@ class HoldFunctions:
             return
         lu, piv = cached[1]
         self.lu = (np.ascontiguousarray(lu), np.asarray(piv, dtype=np.int64))
+        self._sparse_lu = None
         self._lu_view[:] = self.lu[0].ravel()
         self.idx[self.idx.size - piv.size:] = piv
 
@@ -235,23 +259,18 @@ class HoldFunctions:
         s = self.s
         k = XD.shape[0]
         A = np.repeat(self.a[None, :], k, axis=0)
-        u_cols = [np.full(k, v) for v in self.u_list]
-        columns = (u_cols, XD.T, XS.T)
+        columns = (self.u_list, XD.T, XS.T)  # an input is a scalar (it broadcasts)
         for j, function, _, getters, _ in s.state_params:
             args = [columns[src][i] for src, i in getters]
-            if s.vectorizes.get(j, True):
-                try:
-                    values = np.broadcast_to(np.asarray(function(*args), dtype=float), (k,))
-                    check = float(function(*[float(v[0]) for v in args]))
-                    ok = bool(np.isclose(values[0], check, rtol=1e-12, atol=0.0))
-                except (TypeError, ValueError):
-                    ok = False
-                s.vectorizes[j] = ok
-                if ok:
-                    A[:, j] = values * self.psi[j]
-                    continue
-            A[:, j] = [float(function(*[float(v[q]) for v in args])) * self.psi[j]
-                       for q in range(k)]
+            if j not in s.vectorizes:
+                s.vectorizes[j] = _vectorizes(function, args, k)
+            if s.vectorizes[j]:
+                A[:, j] = np.broadcast_to(np.asarray(function(*args), dtype=float), (k,)) \
+                    * self.psi[j]
+            else:
+                scalar = np.frompyfunc(function, len(args), 1)
+                A[:, j] = scalar(*[np.asarray(v, dtype=float).tolist() for v in args]) \
+                    * self.psi[j]
         return A
 
     def states_and_flows(self, XD: np.ndarray, times: np.ndarray
@@ -278,10 +297,11 @@ class HoldFunctions:
         Z[:, n:] = XS
         A = self._batch_parameters(XD, XS)
         flows = np.empty((XD.shape[0], model.n_edges))
+        if self._sparse_lu is None:
+            self._sparse_lu = sparse_factors(self.lu[0])
         ok = full_states_and_flows(Z, self.u, A, s.ints, s.floats, s.alg,
-                                   s.n_algebraic_contributions, self.lu[0],
-                                   self.lu[1], _TOL, s.e_tails, s.e_heads, s.e_inputs,
-                                   s.e_coef, n, flows)
+                                   s.n_algebraic_contributions, self.lu[1], *self._sparse_lu,
+                                   _TOL, s.e_tails, s.e_heads, s.e_inputs, s.e_coef, n, flows)
         for p in np.flatnonzero(~ok):
             Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u, XS[p])
         return Z[:, :n], flows
