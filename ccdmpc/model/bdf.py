@@ -1,14 +1,15 @@
 """scipy's BDF with its per-step arithmetic compiled: the same method, cheaper steps.
 
-A hold of the HEV plant takes about a hundred BDF steps (a lightly damped generator-
-rectifier oscillation limits the step size, see ``results/benchmarks.md``), and scipy's
-``BDF._step_impl`` spends some 60 us of Python and small-array numpy per step around the
-right-hand sides. :class:`CompiledBDF` keeps scipy's solver object, its start (initial
-step, first Jacobian) and its control logic line by line (scipy 1.17's ``_step_impl``,
-``solve_bdf_system`` and ``change_D``), and moves the array arithmetic of each step and
-of each Newton iteration into numba kernels. The results agree with scipy's to rounding
-(sums are taken in a different order than BLAS takes them), so an accepted step can in
-rare cases differ when a decision falls within rounding of its threshold.
+A plant hold can take a hundred BDF steps (a lightly damped electrical oscillation that
+the input jumps excite limits the step size), and scipy's ``BDF._step_impl`` spends some
+60 us of Python and small-array numpy per step around the right-hand sides.
+
+:class:`CompiledBDF` keeps scipy's solver object, its start (initial step, first
+Jacobian) and its control logic line by line (scipy 1.17's ``_step_impl``,
+``solve_bdf_system`` and ``change_D``), and moves the array arithmetic of each step and of
+each Newton iteration into numba kernels. The results agree with scipy's to rounding (sums
+are taken in another order than BLAS takes them), so an accepted step can in rare cases
+differ when a decision falls within rounding of its threshold.
 
 :func:`integrate` drives the solver over one hold and evaluates the dense output only at
 the requested sample times (no interpolant object per step).

@@ -1,0 +1,130 @@
+"""The compiled plant against the Python path it replaces.
+
+* :class:`HoldFunctions`' right-hand side equals :meth:`GraphModel.dynamic_derivative` to
+  rounding, and its Jacobian equals :meth:`GraphModel.dynamic_jacobian` and a central
+  finite difference of the right-hand side;
+* the batched states and flows of a hold's nodes (the energy audit) equal
+  :meth:`GraphModel.full_state_and_flows` point by point;
+* :class:`CompiledBDF` takes the steps of scipy's BDF (same counts, same states to
+  rounding), and :meth:`Plant.hold` gives the result of the Python path;
+* the generated and vectorized edge parameters equal their scalar calls.
+
+The operating points are taken along an open-loop hold of the HEV from its initial state
+with inputs perturbed from the nominal ones, so that every edge carries a flow.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import central_difference
+from scipy.integrate import solve_ivp
+
+from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
+from ccdmpc.model import build_model
+from ccdmpc.model.bdf import CompiledBDF, LapackBDF, integrate
+from ccdmpc.model.hold_functions import HoldFunctions
+from ccdmpc.model.plant import Plant
+from ccdmpc_problems.hev.spec import control_spec
+from ccdmpc_problems.hev.system import build_system
+
+
+@pytest.fixture(scope="module")
+def points():
+    """``(model, u, xs, [full states])`` along a 0.5 s hold with perturbed inputs."""
+    model = build_model(build_system(25.0))
+    u = model.input_nominal.copy()
+    for name, value in control_spec().initial_inputs.items():
+        u[model.input_names.index(name)] = value
+    rng = np.random.default_rng(3)
+    u = np.clip(u + 0.05 * (model.input_upper - model.input_lower) * rng.random(u.size),
+                model.input_lower, model.input_upper)
+    xs = model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    result = Plant(model, compiled=False).hold(0.0, 0.5, x, u, np.array([0.1, 0.25, 0.5]))
+    assert result.success
+    states = [x] + [model.full_state(s, u, xs) for s in result.samples]
+    return model, u, xs, states
+
+
+def test_compiled_rhs_equals_the_python_path(points):
+    model, u, xs, states = points
+    functions = HoldFunctions(model, u)
+    for x in states:
+        xd = x[model.dynamic_index]
+        expected = model.dynamic_derivative(xd, u, xs)
+        got = functions.rhs(0.0, xd)
+        scale = np.abs(expected) + 1e-9 * np.abs(expected).max()
+        assert np.max(np.abs(got - expected) / scale) < 1e-8
+        np.testing.assert_allclose(functions.z[: model.n_states], x, rtol=1e-9, atol=1e-9)
+
+
+def test_compiled_jacobian_equals_the_python_path_and_finite_differences(points):
+    model, u, xs, states = points
+    functions = HoldFunctions(model, u)
+    for x in states[1:]:
+        xd = x[model.dynamic_index]
+        got = functions.jac(0.0, xd)
+        expected = model.dynamic_jacobian(xd, u, xs)
+        assert np.max(np.abs(got - expected)) <= 1e-10 * np.abs(expected).max()
+        numeric = central_difference(lambda v: model.dynamic_derivative(v, u, xs), xd)
+        err = np.abs(got - numeric) / (np.abs(numeric) + 1e-3 * np.abs(numeric).max())
+        assert np.max(err) < 1e-4
+
+
+def test_batched_states_and_flows_equal_the_pointwise_measurement(points):
+    model, u, xs, states = points
+    functions = HoldFunctions(model, u)
+    functions.rhs(0.0, states[0][model.dynamic_index])  # the factorization at this input
+    XD = np.array([x[model.dynamic_index] for x in states])
+    got_x, got_flows = functions.states_and_flows(XD, np.zeros(len(states)))
+    for k, x in enumerate(states):
+        full, flows = model.full_state_and_flows(x[model.dynamic_index], u, xs)
+        np.testing.assert_allclose(got_x[k], full, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(got_flows[k], flows, rtol=1e-7,
+                                   atol=1e-9 * np.abs(flows).max())
+
+
+def test_compiled_bdf_takes_scipys_steps(points):
+    model, u, xs, states = points
+    functions = HoldFunctions(model, u)
+    y0 = states[0][model.dynamic_index]
+    ref = solve_ivp(functions.rhs, (0.0, 0.2), y0, method=LapackBDF, jac=functions.jac,
+                    rtol=1e-5, atol=1e-5, dense_output=True)
+    solver = CompiledBDF(functions.rhs, 0.0, y0, 0.2, rhs=functions.rhs, jac=functions.jac,
+                         rtol=1e-5, atol=1e-5)
+    samples = np.linspace(0.01, 0.2, 20)
+    ok, _, times, steps, dense = integrate(solver, samples)
+    assert ok
+    assert times.size == ref.t.size - 1
+    assert solver.nfev == ref.nfev and solver.njev == ref.njev
+    np.testing.assert_allclose(times, ref.t[1:], rtol=1e-9)
+    scale = 1e-5 + 1e-5 * np.abs(ref.y.T[1:])
+    assert np.max(np.abs(steps - ref.y.T[1:]) / scale) < 1e-3
+    scale = 1e-5 + 1e-5 * np.abs(dense)
+    assert np.max(np.abs(dense - ref.sol(samples).T) / scale) < 1e-3
+
+
+def test_a_compiled_hold_equals_the_python_hold(points):
+    model, u, xs, states = points
+    x0 = states[1]
+    grid = np.arange(1, 21) * 0.01
+    fast = Plant(model).hold(0.0, 0.2, x0, u, grid)
+    slow = Plant(model, compiled=False).hold(0.0, 0.2, x0, u, grid)
+    assert fast.success and slow.success
+    assert fast.step_times.size == slow.step_times.size
+    assert fast.n_rhs == slow.n_rhs and fast.n_jac == slow.n_jac
+    np.testing.assert_allclose(fast.x, slow.x, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(fast.samples, slow.samples, rtol=1e-7, atol=1e-8)
+
+
+def test_vectorized_parameter_helpers_equal_their_scalar_calls(rng):
+    x = np.sort(rng.uniform(-2.0, 12.0, 50))
+    table = SmoothTable(np.arange(11.0), rng.uniform(0.0, 5.0, 11))
+    np.testing.assert_array_equal(table(x), [table(float(v)) for v in x])
+    np.testing.assert_allclose(offset_sigmoid(x), [offset_sigmoid(float(v)) for v in x],
+                               rtol=1e-15, atol=1e-16)
+    np.testing.assert_allclose(offset_sigmoid_derivative(x),
+                               [offset_sigmoid_derivative(float(v)) for v in x], rtol=1e-14,
+                               atol=1e-15)
+    assert isinstance(offset_sigmoid(0.3), float) and isinstance(table(3.3), float)
