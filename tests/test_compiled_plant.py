@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import central_difference
 from scipy.integrate import solve_ivp
 
 from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
@@ -27,6 +26,7 @@ from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.plant import Plant
 from ccdmpc_problems.hev.spec import control_spec
 from ccdmpc_problems.hev.system import build_system
+from tests.conftest import central_difference
 
 
 @pytest.fixture(scope="module")

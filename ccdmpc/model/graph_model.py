@@ -9,24 +9,22 @@ effort-times-flow edges; those are solved by Newton's method with the analytic J
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
-from scipy.linalg import lapack
 
 from ccdmpc.graph.composed import ComposedGraph
 from ccdmpc.graph.errors import ModelDeclarationError
 from ccdmpc.graph.nonlinear import Nonlinear
+from ccdmpc.model.algebraic import AlgebraicSolveError, AlgebraicStates
 from ccdmpc.model.contributions import (
     contribution_coefficients,
     edge_flows_into,
     flow_coefficients,
-    residual_and_scale,
 )
+from ccdmpc.model.flow_queries import FlowQueries
 from ccdmpc.model.flows import (
     DIVISIBLE_BY_HEAD,
     DIVISIBLE_BY_TAIL,
@@ -36,12 +34,7 @@ from ccdmpc.model.flows import (
     FlowKernel,
 )
 
-_getrs = lapack.dgetrs
-
-
-class AlgebraicSolveError(RuntimeError):
-    """The algebraic states could not be solved (singular or non-converging Newton)."""
-
+__all__ = ["AlgebraicSolveError", "GraphModel", "ModelEvaluation"]
 
 @dataclass(frozen=True)
 class ModelEvaluation:
@@ -65,7 +58,7 @@ class ModelEvaluation:
     flows: np.ndarray
 
 
-class GraphModel:
+class GraphModel(AlgebraicStates, FlowQueries):
     """Numeric model frozen from a :class:`ComposedGraph`.
 
     Parameters
@@ -303,42 +296,6 @@ class GraphModel:
                         self._f_coef, out)
         return out
 
-    def edge_flow_gradient(self, x, u, xs, weights: np.ndarray):
-        """Gradient of ``sum_j weights_j y_j`` (a weighted sum of edge flows, W) with respect
-        to the states, inputs and sinks: ``(g_x, g_u, g_s)``."""
-        weights = np.asarray(weights, dtype=float)
-        z = np.concatenate([x, xs])
-        u = np.asarray(u, dtype=float)
-        alpha, grads = self._alphas(z, u, gradients=True)
-        a = alpha * self.psi
-        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head],
-                                              self._edge_inputs(u))
-        g_z = np.zeros(z.size)
-        g_u = np.zeros(self.n_inputs)
-        np.add.at(g_z, self.edge_tail, weights * a * dT[FULL])
-        np.add.at(g_z, self.edge_head, weights * a * dH[FULL])
-        has = self._has_input & self._kernel.uses_u
-        np.add.at(g_u, self.edge_input[has], (weights * a * dU[FULL])[has])
-        for (j, _param, is_input, idx), grad in zip(self._nonlinear_edges, grads, strict=True):
-            if weights[j] == 0.0:
-                continue
-            base = weights[j] * self.psi[j] * P[FULL, j]
-            for k in range(idx.size):
-                if is_input[k]:
-                    g_u[idx[k]] += base * grad[k]
-                else:
-                    g_z[idx[k]] += base * grad[k]
-        return g_z[: self.n_states], g_u, g_z[self.n_states:]
-
-    def edge_flows_reference(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
-        """:meth:`edge_flows` through the vectorized numpy kernel (the test oracle)."""
-        z = np.concatenate([x, xs])
-        alpha, _ = self._alphas(z, u, gradients=False)
-        uu = self._edge_inputs(u)
-        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
-                                      derivatives=False)
-        return alpha * self.psi * P[FULL]
-
     def residual(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
         """``f(x, u, x_s) = -M Psi y`` per vertex (type-2 rows divided by their state)."""
         return self._residual_with_scale(x, u, xs)[0]
@@ -409,111 +366,6 @@ class GraphModel:
                 vals.append(base * grad[k])
         return f, (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
 
-    # -- algebraic states ------------------------------------------------------------
-    def _algebraic_layout(self):
-        if getattr(self, "_alg_layout", None) is None:
-            rows, cols, _, _ = self._pattern()
-            pos = np.full(self.n_states, -1)
-            pos[self.algebraic_index] = np.arange(self.algebraic_index.size)
-            sel = np.flatnonzero((cols < self.n_states) & (pos[rows] >= 0)
-                                 & (pos[np.minimum(cols, self.n_states - 1)] >= 0))
-            self._alg_layout = (sel, pos[rows[sel]], pos[cols[sel]])
-        return self._alg_layout
-
-    def _residual_with_scale(self, x, u, xs, alpha=None) -> tuple[np.ndarray, np.ndarray]:
-        """Residual and, per row, the sum of the magnitudes of its terms (before any
-        cancellation inside an edge's polynomial: the scale of its rounding error).
-
-        ``alpha`` (the edge parameters at this point) may be passed when known."""
-        z = np.concatenate([x, xs])
-        u = np.asarray(u, dtype=float)
-        if alpha is None:
-            alpha, _ = self._alphas(z, u, gradients=False)
-        f = np.empty(self.n_states)
-        scale = np.empty(self.n_states)
-        residual_and_scale(z, u, alpha * self.psi, self._c_rows64, self._c_edges64,
-                           self._c_tails, self._c_heads, self._c_inputs, self._c_signs,
-                           self._c_coef, f, scale)
-        return f, scale
-
-    def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
-                        tol: float = 1e-10, max_iter: int = 25,
-                        alpha: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Consistent ``x`` (algebraic states solved) and the residual ``f`` there.
-
-        Newton's method with the analytic algebraic Jacobian; one step when the algebraic
-        rows are linear in the algebraic states. Converged when every algebraic residual
-        is below ``tol`` times the sum of the magnitudes of the flows in its balance.
-
-        ``alpha``, the edge parameters at ``x``, may be passed when they read no algebraic
-        state (they are then the same at the solution).
-
-        Raises
-        ------
-        AlgebraicSolveError
-            If the algebraic Jacobian is singular or Newton does not converge.
-        """
-        x = np.array(x, dtype=float)
-        u = np.asarray(u, dtype=float)
-        xs = np.asarray(xs, dtype=float)
-        ia = self.algebraic_index
-        if ia.size == 0:
-            return x, self.residual(x, u, xs)
-        sel, r, c = self._algebraic_layout()
-        rows, _, inverse, _ = self._pattern()
-        n_a = ia.size
-        # Fast path: the algebraic rows are usually linear in the algebraic states with a
-        # Jacobian that depends on the inputs and design only (NUMERICS-PROBE: constant H).
-        # Reuse its LU factorization for this input and verify the result; fall back to
-        # full Newton when the check fails.
-        cached = self._alg_lu
-        if cached is not None and cached[0] == u.tobytes():
-            if self._alpha_reads_algebraic:
-                alpha = None
-            elif alpha is None:
-                alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
-            f, _ = self._residual_with_scale(x, u, xs, alpha)
-            lu, piv = cached[1]
-            x[ia] -= _getrs(lu, piv, f[ia])[0]
-            f, scale = self._residual_with_scale(x, u, xs, alpha)
-            if np.all(np.abs(f[ia]) <= tol * scale[ia] + 1e-300):
-                return x, f
-        for _ in range(max_iter):
-            f, (_, _, vals) = self._evaluate(x, u, xs, jacobian=True)
-            values = np.bincount(inverse, weights=np.concatenate([vals, np.zeros(self.n_states)]),
-                                 minlength=rows.size)
-            jaa = np.zeros((n_a, n_a))
-            jaa[r, c] = values[sel]
-            if not np.all(np.isfinite(jaa)) or not np.all(np.isfinite(f[ia])):
-                raise AlgebraicSolveError(f"{self.graph.name}: non-finite algebraic residual "
-                                          "or Jacobian")
-            with warnings.catch_warnings():
-                warnings.simplefilter("error", sla.LinAlgWarning)
-                try:
-                    lu = sla.lu_factor(jaa, check_finite=False)
-                    step = sla.lu_solve(lu, f[ia], check_finite=False)
-                except (sla.LinAlgError, sla.LinAlgWarning, ValueError) as exc:
-                    raise AlgebraicSolveError(
-                        f"{self.graph.name}: algebraic Jacobian singular ({exc})"
-                    ) from exc
-            if not np.all(np.isfinite(step)):
-                raise AlgebraicSolveError(f"{self.graph.name}: algebraic Jacobian singular")
-            self._alg_lu = (u.tobytes(), lu)
-            x[ia] -= step
-            f, scale = self._residual_with_scale(x, u, xs)
-            scale = scale[ia]
-            if np.all(np.abs(f[ia]) <= tol * scale + 1e-300) or np.max(np.abs(step)) <= \
-                    1e-14 * (1.0 + np.max(np.abs(x[ia]))):
-                return x, f
-        raise AlgebraicSolveError(
-            f"{self.graph.name}: algebraic Newton did not converge in {max_iter} iterations"
-        )
-
-    def consistent(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *, tol: float = 1e-10,
-                   max_iter: int = 25) -> np.ndarray:
-        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0``."""
-        return self.solve_algebraic(x, u, xs, tol=tol, max_iter=max_iter)[0]
-
     def evaluate(self, x, u, xs) -> ModelEvaluation:
         """Residual, capacitances and flows at ``(x, u, x_s)``."""
         c, _ = self.capacitances(x)
@@ -521,73 +373,3 @@ class GraphModel:
             x=np.asarray(x, float), residual=self.residual(x, u, xs), capacitance=c,
             flows=self.edge_flows(x, u, xs),
         )
-
-    # -- dynamic right-hand side -----------------------------------------------------
-    def _full_state_and_residual(self, x_dynamic, u, xs, guess=None):
-        x = np.zeros(self.n_states)
-        x[self.dynamic_index] = x_dynamic
-        x[self.algebraic_index] = self._x_alg_guess if guess is None else guess
-        x, f = self.solve_algebraic(x, u, xs)
-        self._x_alg_guess = x[self.algebraic_index]
-        return x, f
-
-    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None):
-        """Assemble ``x`` from dynamic states and consistent algebraic states."""
-        return self._full_state_and_residual(x_dynamic, u, xs, guess)[0]
-
-    def full_state_and_flows(self, x_dynamic, u, xs) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`full_state` and :meth:`edge_flows` there, sharing the edge parameters.
-
-        A measurement: the algebraic solve's warm start and cached factorization, which the
-        plant's right-hand sides reuse, are left as they were (so measuring a run never
-        changes its rounding).
-        """
-        saved = (self._x_alg_guess, self._alg_lu)
-        try:
-            return self._full_state_and_flows(x_dynamic, u, xs)
-        finally:
-            self._x_alg_guess, self._alg_lu = saved
-
-    def _full_state_and_flows(self, x_dynamic, u, xs) -> tuple[np.ndarray, np.ndarray]:
-        u = np.asarray(u, dtype=float)
-        x = np.zeros(self.n_states)
-        x[self.dynamic_index] = x_dynamic
-        x[self.algebraic_index] = self._x_alg_guess
-        alpha = None
-        if not self._alpha_reads_algebraic:
-            alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
-        x, _ = self.solve_algebraic(x, u, xs, alpha=alpha)
-        z = np.concatenate([x, xs])
-        if alpha is None:
-            alpha = self._alphas(z, u, gradients=False)[0]
-        flows = np.empty(self.n_edges)
-        edge_flows_into(z, u, alpha * self.psi, self._f_tails, self._f_heads, self._f_inputs,
-                        self._f_coef, flows)
-        return x, flows
-
-    def dynamic_derivative(self, x_dynamic, u, xs) -> np.ndarray:
-        """``dx_d/dt`` with the algebraic states eliminated."""
-        x, f = self._full_state_and_residual(x_dynamic, u, xs)
-        c = self._c_base * self.psi_c
-        for i, param in self._nonlinear_caps:
-            c[i] = float(param.function(float(x[i]))) * self.psi_c[i]
-        idx = self.dynamic_index
-        return f[idx] / c[idx]
-
-    def dynamic_jacobian(self, x_dynamic, u, xs) -> np.ndarray:
-        """Analytic ``d(dx_d/dt)/dx_d`` with the algebraic states eliminated (dense)."""
-        x = self.full_state(x_dynamic, u, xs)
-        f, values = self.residual_and_jacobian_values(x, u, xs)
-        rows, cols, _, _ = self._pattern()
-        on_x = cols < self.n_states
-        jx = np.zeros((self.n_states, self.n_states))
-        jx[rows[on_x], cols[on_x]] = values[on_x]
-        c, dc = self.capacitances(x)
-        d, a = self.dynamic_index, self.algebraic_index
-        jdd = jx[np.ix_(d, d)]
-        if a.size:
-            jdd = jdd - jx[np.ix_(d, a)] @ sla.solve(jx[np.ix_(a, a)], jx[np.ix_(a, d)])
-        xdot = f[d] / c[d]
-        jdd = jdd / c[d][:, None]
-        jdd[np.diag_indices_from(jdd)] -= xdot * dc[d] / c[d]
-        return jdd
