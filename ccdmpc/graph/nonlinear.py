@@ -135,7 +135,10 @@ class SmoothTable:
             return self._first
         if x >= self.upper:
             return self._last
-        dx, c = self._interval(x)
+        # strictly inside: the interval index needs no clamping (one call: hot path)
+        i = bisect_right(self._breaks, x) - 1
+        c = self._coef[i]
+        dx = x - self._breaks[i]
         return ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
 
     def _evaluate_array(self, x: np.ndarray) -> np.ndarray:

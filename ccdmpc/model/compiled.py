@@ -138,6 +138,27 @@ def rhs_kernel(xd, z, P, idx, ints, floats, tol, work, dx):
 
 
 @numba.njit(cache=True, nogil=True)
+def algebraic_jacobian(z, u, a, ints, floats, n_ac, alg_pos, out):
+    """``df_a/dx_a`` at ``z`` into ``out`` (``alg_pos``: a state's algebraic position or -1;
+    contributions ``0 .. n_ac-1`` are the algebraic rows')."""
+    out[:, :] = 0.0
+    n = alg_pos.size
+    for k in range(n_ac):
+        r = alg_pos[ints[0, k]]
+        t = z[ints[2, k]]
+        h = z[ints[3, k]]
+        inp = ints[4, k]
+        w = floats[k, 0] * a[ints[1, k]] * (u[inp] if inp >= 0 else 1.0)
+        tail = ints[2, k]
+        head = ints[3, k]
+        if tail < n and alg_pos[tail] >= 0:
+            out[r, alg_pos[tail]] += w * (floats[k, 2] + floats[k, 4] * h
+                                          + 2.0 * floats[k, 5] * t + 3.0 * floats[k, 6] * t * t)
+        if head < n and alg_pos[head] >= 0:
+            out[r, alg_pos[head]] += w * (floats[k, 3] + floats[k, 4] * t)
+
+
+@numba.njit(cache=True, nogil=True)
 def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, g_values,
                     dyn, alg, ad_columns, da_rows, da_cols, jx, out):
     """Dense ``d(dx_d/dt)/dx_d`` at the consistent ``z`` with residual ``f``.

@@ -11,9 +11,13 @@ parameter reads an algebraic state).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import scipy.linalg as sla
 
 from ccdmpc.model.compiled import (
+    algebraic_jacobian,
     full_states_and_flows,
     jacobian_kernel,
     rhs_kernel,
@@ -45,6 +49,8 @@ class _Structure:
                                 self.n_algebraic_contributions], dtype=np.int64)
         pos = np.full(n, -1)
         pos[model.dynamic_index] = np.arange(model.dynamic_index.size)
+        self.alg_pos = np.full(n, -1, dtype=np.int64)
+        self.alg_pos[self.alg] = np.arange(self.alg.size)
         # a parameter reading an algebraic state cannot be evaluated before the solve
         self.supported = not model._alpha_reads_algebraic
         self.input_only, self.state_params = [], []
@@ -204,12 +210,36 @@ class HoldFunctions:
         self._lu_view[:] = self.lu[0].ravel()
         self.idx[self.idx.size - piv.size:] = piv
 
+    def _factorize(self) -> bool:
+        """Factorize the algebraic Jacobian at ``self.z`` for this input, as the Python
+        solve would (and cache it there); False when it is not finite or singular."""
+        s = self.s
+        jaa = np.empty((s.alg.size, s.alg.size))
+        algebraic_jacobian(self.z, self.u, self.a, s.ints, s.floats, s.n_algebraic_contributions,
+                           s.alg_pos, jaa)
+        if not np.isfinite(jaa).all():
+            return False
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", sla.LinAlgWarning)
+            try:
+                lu = sla.lu_factor(jaa, check_finite=False)
+            except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
+                return False
+        if not np.isfinite(lu[0]).all():
+            return False
+        self.model._alg_lu = (self.u.tobytes(), lu)
+        self._set_factorization()
+        return True
+
     def _solve(self, xd, dx) -> None:
         """Consistent ``self.z`` and ``f`` (in ``self.work``) at ``xd``; ``dx`` filled."""
         s = self.s
         if self.lu is not None and rhs_kernel(xd, self.z, self.P, self.idx, s.ints, s.floats,
                                               _TOL, self.work, dx):
             return
+        if self.lu is None and self._factorize():
+            if rhs_kernel(xd, self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work, dx):
+                return
         # the Python Newton (it factorizes the algebraic Jacobian at this input)
         self.n_fallback += 1
         model, n = self.model, self.model.n_states
