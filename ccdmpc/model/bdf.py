@@ -17,6 +17,8 @@ the requested sample times (no interpolant object per step).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from scipy.integrate import BDF
@@ -70,6 +72,18 @@ def _change_D(D, order, factor):
                 for q in range(n):
                     new[i, q] += w * D[m, q]
     D[:k] = new
+
+
+@numba.njit(cache=True, nogil=True)
+def _newton_matrix(J, c):
+    """``I - c J`` (Fortran order, as ``getrf`` works on it)."""
+    n = J.shape[0]
+    out = np.empty((n, n)).T
+    for j in range(n):
+        for i in range(n):
+            out[i, j] = -c * J[i, j]
+        out[j, j] += 1.0
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -247,7 +261,7 @@ class CompiledBDF(LapackBDF):
         t = self.t
         D = self.D
         max_step = self.max_step
-        min_step = 10 * np.abs(np.nextafter(t, self.direction * np.inf) - t)
+        min_step = 10 * abs(math.nextafter(t, self.direction * math.inf) - t)
         if self.h_abs > max_step:
             h_abs = max_step
             _change_D(D, self.order, max_step / self.h_abs)
@@ -273,17 +287,17 @@ class CompiledBDF(LapackBDF):
             t_new = t + h
             if self.direction * (t_new - self.t_bound) > 0:
                 t_new = self.t_bound
-                _change_D(D, order, np.abs(t_new - t) / h_abs)
+                _change_D(D, order, abs(t_new - t) / h_abs)
                 self.n_equal_steps = 0
                 LU = None
             h = t_new - t
-            h_abs = np.abs(h)
+            h_abs = abs(h)
             _predict(D, order, gamma, alpha, self._atol, rtol, y_predict, scale, psi)
             converged = False
             c = h / alpha[order]
             while not converged:
                 if LU is None:
-                    LU = self.lu(self.I - c * J)
+                    LU = self.lu(_newton_matrix(J, c))
                 converged, n_iter, y_new, d = self._solve_system(t_new, y_predict, c, psi, LU,
                                                                  scale)
                 if not converged:
@@ -318,13 +332,13 @@ class CompiledBDF(LapackBDF):
         error_m_norm, error_p_norm = _accept(D, d, order, error_const, scale, want)
         if not want:
             return True, None
-        error_norms = np.array([error_m_norm, error_norm, error_p_norm])
-        with np.errstate(divide="ignore"):
-            factors = error_norms ** (-1 / np.arange(order, order + 3))
-        delta_order = np.argmax(factors) - 1
-        order += delta_order
+        # numpy's `error_norms ** (-1 / arange(order, order + 3))`, argmax and max
+        factors = [math.inf if e == 0.0 else e ** (-1 / (order + i))
+                   for i, e in enumerate((error_m_norm, error_norm, error_p_norm))]
+        best = max(factors)
+        order += factors.index(best) - 1
         self.order = order
-        factor = min(MAX_FACTOR, safety * np.max(factors))
+        factor = min(MAX_FACTOR, safety * best)
         self.h_abs *= factor
         _change_D(D, order, factor)
         self.n_equal_steps = 0
