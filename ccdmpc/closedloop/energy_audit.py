@@ -34,6 +34,15 @@ def hold_integral(t: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.trapezoid(values, x=t, axis=0)
 
 
+def trapezoid_weights(t: np.ndarray) -> np.ndarray:
+    """Weights ``w`` with ``w @ values`` the trapezoid integral of ``values`` over ``t``."""
+    dt = 0.5 * np.diff(t)
+    w = np.zeros(t.size)
+    w[:-1] += dt
+    w[1:] += dt
+    return w
+
+
 def _selector(model: GraphModel, labels, sign: np.ndarray | None = None) -> np.ndarray:
     row = np.zeros(model.n_edges)
     for label in labels:
@@ -93,6 +102,14 @@ class EnergyAudit:
             self.wheel_index = w
         self.channel_names = names
         self.linear = np.array(rows).reshape(len(rows), model.n_edges)
+        # every linear integrand of add_hold, one column each
+        parts = [self.linear.T, self.brake[:, None], self.driveline[:, None],
+                 self.generator[:, None]]
+        if self.wheel is not None:
+            parts.append(self.wheel[:, None])
+            self._wheel_edges = np.flatnonzero(self.wheel)
+            self._wheel_weights = np.abs(self.wheel[self._wheel_edges])
+        self._columns = np.ascontiguousarray(np.hstack(parts))
         self.current = (None if accounting.battery_current_state is None
                         else model.state_names.index(accounting.battery_current_state))
         self.x0 = np.asarray(x0, float).copy()
@@ -104,33 +121,33 @@ class EnergyAudit:
     def add_hold(self, times: np.ndarray, states: np.ndarray, flows: np.ndarray) -> None:
         """Integrate one hold: ``times`` (k,), full ``states`` (k, n), edge ``flows`` (k, m).
 
-        The first row is the hold's start, evaluated with the hold's input.
+        The first row is the hold's start, evaluated with the hold's input. Every
+        integrand is one column of a single product with the flows, integrated by the
+        trapezoid rule as one weighted sum (:func:`trapezoid_weights`).
         """
         t = np.asarray(times, float)
         if t.size < 2:
             return
         flows = np.asarray(flows, float)
-
-        def integral(values):
-            return hold_integral(t, values)
-
-        self.totals += integral(flows @ self.linear.T)
-        brake = flows @ self.brake
-        drive = flows @ self.driveline
-        gen = flows @ self.generator
+        w = trapezoid_weights(t)
+        columns = flows @ self._columns
+        n = self.totals.size
+        self.totals += w @ columns[:, :n]
+        brake, drive, gen = columns[:, n], columns[:, n + 1], columns[:, n + 2]
         extra = self.extra
-        extra["brake"] += integral(brake)
-        extra["brake_traction"] += integral(np.where(drive > 0, brake, 0.0))
-        extra["wheel_positive"] += integral(np.maximum(drive, 0.0))
+        extra["brake"] += float(w @ brake)
+        extra["brake_traction"] += float(w @ np.where(drive > 0, brake, 0.0))
+        extra["wheel_positive"] += float(w @ np.maximum(drive, 0.0))
         if self.wheel is not None:
-            extra["wheel_net"] += integral(flows @ self.wheel)
-            extra["wheel_abs"] += integral(np.abs(flows) @ np.abs(self.wheel))
-        extra["generating"] += integral(np.maximum(gen, 0.0))
-        extra["motoring"] += integral(np.maximum(-gen, 0.0))
+            extra["wheel_net"] += float(w @ columns[:, n + 3])
+            extra["wheel_abs"] += float(w @ (np.abs(flows[:, self._wheel_edges])
+                                             @ self._wheel_weights))
+        extra["generating"] += float(w @ np.maximum(gen, 0.0))
+        extra["motoring"] += float(w @ np.maximum(-gen, 0.0))
         if self.current is not None:
             i = np.asarray(states, float)[:, self.current]
-            extra["charge"] += integral(i)
-            extra["charge_squared"] += integral(i * i)
+            extra["charge"] += float(w @ i)
+            extra["charge_squared"] += float(w @ (i * i))
         extra["time"] += float(t[-1] - t[0])
 
     def result(self, x_end: np.ndarray) -> dict:
