@@ -26,19 +26,19 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "3"
+PINNED_VERSION = "4"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12466825896117799, "J_sc": 0.0, "J_en": 0.040030174152365844,
-          "mean_abs_speed_error_mph": 0.39013920802919694,
-          "supplied_MJ": 0.00023544265952440112, "brake_MJ": 0.0006120173372089179,
-          "soc_delta_corr": 0.9965553238858579, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.406003606532011, "J_sc": 0.0, "J_en": 0.03484562444613689,
-          "mean_abs_speed_error_mph": 2.529384752359711,
-          "supplied_MJ": 0.020008975402251498, "brake_MJ": 0.008084457154150366,
-          "soc_delta_corr": 0.981980609105655, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.1246682588757767, "J_sc": 0.0, "J_en": 0.04003017405909468,
+          "mean_abs_speed_error_mph": 0.39013920474349756,
+          "supplied_MJ": 0.00023544156010196548, "brake_MJ": 0.0006120173376295624,
+          "soc_delta_corr": 0.9965553243419112, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.4060036065206205, "J_sc": 0.0, "J_en": 0.034845624446071526,
+          "mean_abs_speed_error_mph": 2.5293847523469206,
+          "supplied_MJ": 0.020008975398025423, "brake_MJ": 0.008084457154033147,
+          "soc_delta_corr": 0.9819806091082913, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 
