@@ -143,12 +143,12 @@ class SmoothTable:
 
     def _evaluate_array(self, x: np.ndarray) -> np.ndarray:
         """:meth:`__call__` elementwise (the same operations, so the same numbers)."""
-        breaks = np.asarray(self._breaks)
-        coef = np.asarray(self._coef)
+        if getattr(self, "_arrays", None) is None:
+            self._arrays = (np.asarray(self._breaks), *np.asarray(self._coef).T.copy())
+        breaks, c0, c1, c2, c3 = self._arrays
         i = np.clip(np.searchsorted(breaks, x, side="right") - 1, 0, len(self._coef) - 1)
         dx = x - breaks[i]
-        c = coef[i]
-        out = ((c[:, 0] * dx + c[:, 1]) * dx + c[:, 2]) * dx + c[:, 3]
+        out = ((c0[i] * dx + c1[i]) * dx + c2[i]) * dx + c3[i]
         out = np.where(x <= self.lower, self._first, out)
         return np.where(x >= self.upper, self._last, out)
 

@@ -288,20 +288,19 @@ class HoldFunctions:
         """``psi * alpha`` at each row of dynamic states ``XD`` (sinks ``XS``)."""
         s = self.s
         k = XD.shape[0]
-        A = np.repeat(self.a[None, :], k, axis=0)
+        AT = np.repeat(self.a[:, None], k, axis=1)  # edge by point: rows written whole
         columns = (self.u_list, XD.T, XS.T)  # an input is a scalar (it broadcasts)
         for j, function, _, getters, _ in s.state_params:
             args = [columns[src][i] for src, i in getters]
             if j not in s.vectorizes:
                 s.vectorizes[j] = _vectorizes(function, args, k)
             if s.vectorizes[j]:
-                A[:, j] = np.broadcast_to(np.asarray(function(*args), dtype=float), (k,)) \
-                    * self.psi[j]
+                AT[j] = function(*args)
             else:
                 scalar = np.frompyfunc(function, len(args), 1)
-                A[:, j] = scalar(*[np.asarray(v, dtype=float).tolist() for v in args]) \
-                    * self.psi[j]
-        return A
+                AT[j] = scalar(*[np.asarray(v, dtype=float).tolist() for v in args])
+            AT[j] *= self.psi[j]
+        return AT.T
 
     def states_and_flows(self, XD: np.ndarray, times: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
