@@ -31,14 +31,14 @@ RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.1246682588757767, "J_sc": 0.0, "J_en": 0.04003017405909468,
-          "mean_abs_speed_error_mph": 0.39013920474349756,
-          "supplied_MJ": 0.00023544156010196548, "brake_MJ": 0.0006120173376295624,
-          "soc_delta_corr": 0.9965553243419112, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.4060036065206205, "J_sc": 0.0, "J_en": 0.034845624446071526,
-          "mean_abs_speed_error_mph": 2.5293847523469206,
-          "supplied_MJ": 0.020008975398025423, "brake_MJ": 0.008084457154033147,
-          "soc_delta_corr": 0.9819806091082913, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.12466825897947077, "J_sc": 0.0, "J_en": 0.04003017423905233,
+          "mean_abs_speed_error_mph": 0.39013920909099464,
+          "supplied_MJ": 0.0002354429620686925, "brake_MJ": 0.0006120173332424947,
+          "soc_delta_corr": 0.9965553234685126, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.4060036065024932, "J_sc": 0.0, "J_en": 0.034845624447631604,
+          "mean_abs_speed_error_mph": 2.5293847522786708,
+          "supplied_MJ": 0.020008975316553733, "brake_MJ": 0.008084457153623296,
+          "soc_delta_corr": 0.9819806091266102, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 

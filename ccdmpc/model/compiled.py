@@ -169,8 +169,8 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
     entry in an algebraic row; ``da_rows``, ``da_cols``: positions of the structural
     entries of the dynamic rows in the algebraic columns. ``jx`` is ``(n, n)`` scratch,
     zero outside the structure (only structural entries are reset); ``out`` is
-    ``(n_d, n_d)``. Returns False when an entry is not finite (a singular algebraic
-    block).
+    ``(n_d, n_d)``. Returns False when an input term, a capacitance or a solve is not
+    finite or the algebraic block is singular.
     """
     n = jx.shape[0]
     m = ints.shape[1]
@@ -182,6 +182,7 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
             jx[r, ints[3, k]] = 0.0
     for q in range(g_rows.size):
         jx[g_rows[q], g_cols[q]] = 0.0
+    total = 0.0  # of every assembled term: not finite when one is not
     for k in range(m):
         t = z[ints[2, k]]
         h = z[ints[3, k]]
@@ -191,20 +192,31 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
         tail = ints[2, k]
         head = ints[3, k]
         if tail < n:
-            jx[r, tail] += w * (floats[k, 2] + floats[k, 4] * h + 2.0 * floats[k, 5] * t
-                                + 3.0 * floats[k, 6] * t * t)
+            v = w * (floats[k, 2] + floats[k, 4] * h + 2.0 * floats[k, 5] * t
+                     + 3.0 * floats[k, 6] * t * t)
+            jx[r, tail] += v
+            total += v
         if head < n:
-            jx[r, head] += w * (floats[k, 3] + floats[k, 4] * t)
+            v = w * (floats[k, 3] + floats[k, 4] * t)
+            jx[r, head] += v
+            total += v
     for q in range(g_rows.size):
         k = g_contrib[q]
         inp = ints[4, k]
         p = _term_sum(floats, k, z[ints[2, k]], z[ints[3, k]])
-        jx[g_rows[q], g_cols[q]] += floats[k, 0] * (u[inp] if inp >= 0 else 1.0) * p \
-            * g_values[q]
+        v = floats[k, 0] * (u[inp] if inp >= 0 else 1.0) * p * g_values[q]
+        jx[g_rows[q], g_cols[q]] += v
+        total += v
     nd, na = dyn.size, alg.size
+    # rows scaled by 1 / c as they are gathered (the Schur terms below are scaled alike)
+    inv = np.empty(nd)
+    finite = np.isfinite(total)
     for i in range(nd):
+        inv[i] = 1.0 / c[dyn[i]]
+        finite = finite and np.isfinite(inv[i]) and np.isfinite(f[dyn[i]] * dc[dyn[i]])
+        row = dyn[i]
         for j in range(nd):
-            out[i, j] = jx[dyn[i], dyn[j]]
+            out[i, j] = jx[row, dyn[j]] * inv[i]
     if na:
         aa = np.empty((na, na))
         for i in range(na):
@@ -219,6 +231,7 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
         u_idx = np.empty(na * na, dtype=np.int64)
         nl = nu = 0
         for i in range(na):
+            finite = finite and aa[i, i] != 0.0
             for j in range(na):
                 if aa[i, j] != 0.0:
                     if j < i:
@@ -229,6 +242,11 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
                         nu += 1
             l_ptr[i + 1] = nl
             u_ptr[i + 1] = nu
+        if not finite:
+            return False
+        da_val = np.empty(da_rows.size)
+        for e in range(da_rows.size):
+            da_val[e] = jx[dyn[da_rows[e]], alg[da_cols[e]]] * inv[da_rows[e]]
         col = np.empty(na)
         for q in range(ad_columns.size):
             j = ad_columns[q]
@@ -248,16 +266,11 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
                 for e in range(u_ptr[i], u_ptr[i + 1]):
                     s -= aa[i, u_idx[e]] * col[u_idx[e]]
                 col[i] = s / aa[i, i]
+                finite = finite and np.isfinite(col[i])
             for e in range(da_rows.size):
-                out[da_rows[e], j] -= jx[dyn[da_rows[e]], alg[da_cols[e]]] * col[da_cols[e]]
-    finite = True
+                out[da_rows[e], j] -= da_val[e] * col[da_cols[e]]
     for i in range(nd):
-        ci = c[dyn[i]]
-        inv = 1.0 / ci
-        for j in range(nd):
-            out[i, j] *= inv
-            finite = finite and np.isfinite(out[i, j])
-        out[i, i] -= f[dyn[i]] / ci * dc[dyn[i]] / ci
+        out[i, i] -= f[dyn[i]] * inv[i] * dc[dyn[i]] * inv[i]
     return finite
 
 

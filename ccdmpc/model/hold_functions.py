@@ -182,6 +182,7 @@ class HoldFunctions:
         self.idx = np.concatenate([s.header, s.dyn, s.alg, np.zeros(na, dtype=np.int64)])
         self.work = np.empty(3 * n)
         self.jx = np.zeros((n, n))  # zero outside the structure, always
+        self._grads, self._dc = np.zeros(s.n_slots), np.zeros(n)
         self.lu = self._sparse_lu = None
         self._set_factorization()
         self.n_fallback = 0
@@ -269,13 +270,12 @@ class HoldFunctions:
         self._parameters(xl)
         dx = np.empty(s.dyn.size)
         self._solve(xd, dx)
-        grads = np.zeros(s.n_slots)
-        dc = np.zeros(self.model.n_states)
+        grads, dc = self._grads, self._dc  # every slot and curve entry is rewritten
         s.gradients(xl, self.u_list, self.sources[2], grads, dc, self.psi, self.psi_c)
         out = np.empty((s.dyn.size, s.dyn.size))
         if not jacobian_kernel(self.z, self.u, self.a, self.c, dc, self.work, s.ints, s.floats,
-                        s.g_rows, s.g_cols, s.g_contrib, grads[s.g_slot], s.dyn, s.alg,
-                        s.ad_columns, s.da_rows, s.da_cols, self.jx, out):
+                               s.g_rows, s.g_cols, s.g_contrib, grads[s.g_slot], s.dyn, s.alg,
+                               s.ad_columns, s.da_rows, s.da_cols, self.jx, out):
             raise np.linalg.LinAlgError("non-finite plant Jacobian (singular algebraic block?)")
         return out
 
