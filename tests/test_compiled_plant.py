@@ -128,3 +128,19 @@ def test_vectorized_parameter_helpers_equal_their_scalar_calls(rng):
                                [offset_sigmoid_derivative(float(v)) for v in x], rtol=1e-14,
                                atol=1e-15)
     assert isinstance(offset_sigmoid(0.3), float) and isinstance(table(3.3), float)
+
+
+def test_sparse_newton_factorization_solves_like_lapack(points, rng):
+    from ccdmpc.model.sparse_lu import factor_newton_matrix, solve_factored
+
+    model, u, xs, states = points
+    functions = HoldFunctions(model, u)
+    J = functions.jac(0.0, states[1][model.dynamic_index])
+    for c in (1e-6, 1e-3, 0.1):
+        M = np.eye(J.shape[0]) - c * J
+        b = rng.normal(size=J.shape[0])
+        ints, vals = factor_newton_matrix(J, c)
+        x = b.copy()
+        solve_factored(ints, vals, x)
+        np.testing.assert_allclose(x, np.linalg.solve(M, b), rtol=1e-9,
+                                   atol=1e-12 * np.abs(x).max())

@@ -31,14 +31,14 @@ RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12466825897947077, "J_sc": 0.0, "J_en": 0.04003017423905233,
-          "mean_abs_speed_error_mph": 0.39013920909099464,
-          "supplied_MJ": 0.0002354429620686925, "brake_MJ": 0.0006120173332424947,
-          "soc_delta_corr": 0.9965553234685126, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.4060036065024932, "J_sc": 0.0, "J_en": 0.034845624447631604,
-          "mean_abs_speed_error_mph": 2.5293847522786708,
-          "supplied_MJ": 0.020008975316553733, "brake_MJ": 0.008084457153623296,
-          "soc_delta_corr": 0.9819806091266102, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.12466825896505834, "J_sc": 0.0, "J_en": 0.040030174167693104,
+          "mean_abs_speed_error_mph": 0.3901392081129954,
+          "supplied_MJ": 0.00023544265183061513, "brake_MJ": 0.0006120173393547695,
+          "soc_delta_corr": 0.9965553238090495, "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.4060036065157853, "J_sc": 0.0, "J_en": 0.03484562444944308,
+          "mean_abs_speed_error_mph": 2.529384752242678,
+          "supplied_MJ": 0.020008975222643104, "brake_MJ": 0.00808445715391893,
+          "soc_delta_corr": 0.981980609147202, "mpc_calls": 15, "mpc_failures": 0},
 }
 
 

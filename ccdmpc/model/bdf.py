@@ -7,9 +7,11 @@ the input jumps excite limits the step size), and scipy's ``BDF._step_impl`` spe
 :class:`CompiledBDF` keeps scipy's solver object, its start (initial step, first
 Jacobian) and its control logic line by line (scipy 1.17's ``_step_impl``,
 ``solve_bdf_system`` and ``change_D``), and moves the array arithmetic of each step and of
-each Newton iteration into numba kernels. The results agree with scipy's to rounding (sums
-are taken in another order than BLAS takes them), so an accepted step can in rare cases
-differ when a decision falls within rounding of its threshold.
+each Newton iteration into numba kernels; ``I - c J`` is factorized by
+:mod:`ccdmpc.model.sparse_lu` (``getrf``'s pivoting, structural zeros skipped). The
+results agree with scipy's to rounding (sums are taken in another order than BLAS takes
+them), so an accepted step can in rare cases differ when a decision falls within rounding
+of its threshold.
 
 :func:`integrate` drives the solver over one hold and evaluates the dense output only at
 the requested sample times (no interpolant object per step).
@@ -24,6 +26,8 @@ import numpy as np
 from scipy.integrate import BDF
 from scipy.integrate._ivp.bdf import MAX_FACTOR, MAX_ORDER, MIN_FACTOR, NEWTON_MAXITER
 from scipy.linalg import lapack
+
+from ccdmpc.model.sparse_lu import factor_newton_matrix, solve_factored
 
 _CONTINUE, _CONVERGED, _DIVERGED, _NOT_FINITE = 0, 1, 2, 3
 
@@ -75,18 +79,6 @@ def _change_D(D, order, factor):
 
 
 @numba.njit(cache=True, nogil=True)
-def _newton_matrix(J, c):
-    """``I - c J`` (Fortran order, as ``getrf`` works on it)."""
-    n = J.shape[0]
-    out = np.empty((n, n)).T
-    for j in range(n):
-        for i in range(n):
-            out[i, j] = -c * J[i, j]
-        out[j, j] += 1.0
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
 def _predict(D, order, gamma, alpha, atol, rtol, y_predict, scale, psi):
     n = D.shape[1]
     for q in range(n):
@@ -102,28 +94,7 @@ def _predict(D, order, gamma, alpha, atol, rtol, y_predict, scale, psi):
 
 
 @numba.njit(cache=True, nogil=True)
-def _lu_solve(lu, piv, b):
-    """``getrs`` (no transpose) with a ``getrf`` factorization, 0-based pivots."""
-    n = b.size
-    for i in range(n):
-        p = piv[i]
-        if p != i:
-            b[i], b[p] = b[p], b[i]
-    for j in range(n):
-        bj = b[j]
-        if bj != 0.0:
-            for i in range(j + 1, n):
-                b[i] -= lu[i, j] * bj
-    for j in range(n - 1, -1, -1):
-        b[j] /= lu[j, j]
-        bj = b[j]
-        if bj != 0.0:
-            for i in range(j):
-                b[i] -= lu[i, j] * bj
-
-
-@numba.njit(cache=True, nogil=True)
-def _newton_iteration(lu, piv, f, c, psi, d, y, scale, tol, dy_norm_old, k, dy):
+def _newton_iteration(lu_ints, lu_vals, f, c, psi, d, y, scale, tol, dy_norm_old, k, dy):
     """One iteration of ``solve_bdf_system``; returns its outcome and ``dy_norm``."""
     n = y.size
     for q in range(n):
@@ -131,7 +102,7 @@ def _newton_iteration(lu, piv, f, c, psi, d, y, scale, tol, dy_norm_old, k, dy):
             return _NOT_FINITE, 0.0
     for q in range(n):
         dy[q] = c * f[q] - psi[q] - d[q]
-    _lu_solve(lu, piv, dy)
+    solve_factored(lu_ints, lu_vals, dy)
     s = 0.0
     for q in range(n):
         v = dy[q] / scale[q]
@@ -297,7 +268,8 @@ class CompiledBDF(LapackBDF):
             c = h / alpha[order]
             while not converged:
                 if LU is None:
-                    LU = self.lu(_newton_matrix(J, c))
+                    self.nlu += 1
+                    LU = factor_newton_matrix(J, c)
                 converged, n_iter, y_new, d = self._solve_system(t_new, y_predict, c, psi, LU,
                                                                  scale)
                 if not converged:

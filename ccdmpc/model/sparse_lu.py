@@ -1,0 +1,105 @@
+"""LU factorization of BDF's Newton matrix ``I - c J`` that skips structural zeros (numba).
+
+The plant's eliminated Jacobian is sparse (for the HEV 296 nonzeros of 89 x 89, its LU
+about 900), and BDF factorizes ``I - c J`` whenever the step size or order changes (some
+twenty times a hold). Dense LAPACK ``getrf`` does not use the sparsity; this kernel runs
+the same partial-pivoting elimination (the pivot of each column is the first entry of
+largest magnitude, as ``getrf`` chooses) on a dense work array but updates only the
+nonzeros of each pivot row, and keeps the factors' nonzeros row by row, so a solve costs
+about the factors' nonzeros instead of ``n^2``.
+
+Storage: ``ints = [piv (n) | l_ptr (n + 1) | u_ptr (n + 1) | l_idx (n^2) | u_idx (n^2)]``
+and ``vals = [l_val (n^2) | u_val (n^2) | diagonal (n)]``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def factor_newton_matrix(J, c):
+    """``(ints, vals)``: the factors of ``I - c J`` (see the module text)."""
+    n = J.shape[0]
+    W = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            W[i, j] = -c * J[i, j]
+        W[i, i] += 1.0
+    ints = np.empty(2 * n + 2 + 2 * n * n, dtype=np.int64)
+    vals = np.empty(2 * n * n + n)
+    piv = ints[:n]
+    cols = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        p = k
+        best = abs(W[k, k])
+        for i in range(k + 1, n):
+            v = abs(W[i, k])
+            if v > best:
+                best = v
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                W[k, j], W[p, j] = W[p, j], W[k, j]
+        d = W[k, k]
+        if d == 0.0:
+            continue
+        m = 0
+        for j in range(k + 1, n):
+            if W[k, j] != 0.0:
+                cols[m] = j
+                m += 1
+        for i in range(k + 1, n):
+            if W[i, k] != 0.0:
+                f = W[i, k] / d
+                W[i, k] = f
+                for q in range(m):
+                    W[i, cols[q]] -= f * W[k, cols[q]]
+    l_ptr = ints[n:2 * n + 1]
+    u_ptr = ints[2 * n + 1:3 * n + 2]
+    l_idx = ints[3 * n + 2:3 * n + 2 + n * n]
+    u_idx = ints[3 * n + 2 + n * n:]
+    l_val = vals[:n * n]
+    u_val = vals[n * n:2 * n * n]
+    diag = vals[2 * n * n:]
+    nl = nu = 0
+    l_ptr[0] = u_ptr[0] = 0
+    for i in range(n):
+        for j in range(i):
+            if W[i, j] != 0.0:
+                l_idx[nl] = j
+                l_val[nl] = W[i, j]
+                nl += 1
+        for j in range(i + 1, n):
+            if W[i, j] != 0.0:
+                u_idx[nu] = j
+                u_val[nu] = W[i, j]
+                nu += 1
+        l_ptr[i + 1] = nl
+        u_ptr[i + 1] = nu
+        diag[i] = W[i, i]
+    return ints, vals
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def solve_factored(ints, vals, b):
+    """Solve ``(I - c J) x = b`` in place with :func:`factor_newton_matrix`'s factors."""
+    n = b.size
+    for i in range(n):
+        p = ints[i]
+        if p != i:
+            b[i], b[p] = b[p], b[i]
+    l0, u0 = n, 2 * n + 1
+    li, ui = 3 * n + 2, 3 * n + 2 + n * n
+    for i in range(n):
+        s = b[i]
+        for e in range(ints[l0 + i], ints[l0 + i + 1]):
+            s -= vals[e] * b[ints[li + e]]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for e in range(ints[u0 + i], ints[u0 + i + 1]):
+            s -= vals[n * n + e] * b[ints[ui + e]]
+        b[i] = s / vals[2 * n * n + i]
