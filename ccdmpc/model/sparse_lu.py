@@ -1,6 +1,6 @@
 """LU factorization of BDF's Newton matrix ``I - c J`` that skips structural zeros (numba).
 
-The plant's eliminated Jacobian is sparse (for the HEV 296 nonzeros of 89 x 89, its LU
+The plant's eliminated Jacobian is sparse (296 nonzeros of 89 x 89 for the vehicle, its LU
 about 900), and BDF factorizes ``I - c J`` whenever the step size or order changes (some
 twenty times a hold). Dense LAPACK ``getrf`` does not use the sparsity; this kernel runs
 the same partial-pivoting elimination (the pivot of each column is the first entry of
