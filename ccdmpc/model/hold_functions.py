@@ -300,7 +300,7 @@ class HoldFunctions:
                 scalar = np.frompyfunc(function, len(args), 1)
                 AT[j] = scalar(*[np.asarray(v, dtype=float).tolist() for v in args])
             AT[j] *= self.psi[j]
-        return AT.T
+        return np.ascontiguousarray(AT.T)  # a row per point, as the kernel reads it
 
     def states_and_flows(self, XD: np.ndarray, times: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
