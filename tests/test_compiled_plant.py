@@ -144,3 +144,19 @@ def test_sparse_newton_factorization_solves_like_lapack(points, rng):
         solve_factored(ints, vals, x)
         np.testing.assert_allclose(x, np.linalg.solve(M, b), rtol=1e-9,
                                    atol=1e-12 * np.abs(x).max())
+
+
+def test_a_model_without_algebraic_states_runs_compiled():
+    from ccdmpc_problems.toys.thermal_loop import build_system as thermal_loop
+
+    model = build_model(thermal_loop())
+    assert model.algebraic_index.size == 0
+    u, xs = model.input_nominal.copy(), model.sink_values(0.0)
+    x = model.initial_state.copy()
+    functions = HoldFunctions(model, u)
+    xd = x[model.dynamic_index]
+    np.testing.assert_allclose(functions.rhs(0.0, xd), model.dynamic_derivative(xd, u, xs),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(functions.jac(0.0, xd), model.dynamic_jacobian(xd, u, xs),
+                               rtol=1e-12, atol=1e-12)
+    assert functions.n_fallback == 0

@@ -184,6 +184,8 @@ class HoldFunctions:
         self.jx = np.zeros((n, n))  # zero outside the structure, always
         self._grads, self._dc = np.zeros(s.n_slots), np.zeros(n)
         self.lu = self._sparse_lu = None
+        if na == 0:  # nothing to solve: an empty factorization runs the kernels as they are
+            self.lu = (np.zeros((0, 0)), np.zeros(0, dtype=np.int64))
         self._set_factorization()
         self.n_fallback = 0
 
