@@ -26,19 +26,19 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "4"
+PINNED_VERSION = "5"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.12438697401844281, "J_sc": 0.0, "J_en": 0.03998690641269849,
-          "mean_abs_speed_error_mph": 0.38873842457002616,
-          "supplied_MJ": 0.0003086254781717427, "brake_MJ": 0.000418973202505683,
-          "soc_delta_corr": 0.9965854113430911, "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.406143170602487, "J_sc": 0.0, "J_en": 0.0348242817630474,
-          "mean_abs_speed_error_mph": 2.530313644042164,
-          "supplied_MJ": 0.02168532115847004, "brake_MJ": 0.008087127282776259,
-          "soc_delta_corr": 0.9816321770543726, "mpc_calls": 15, "mpc_failures": 0},
+    1.0: {"J_st": 0.11428738455335485, "J_sc": 0.0, "J_en": 0.04187136823855036,
+          "mean_abs_speed_error_mph": 0.35854657648813076, "supplied_MJ": 0.08973680286921805,
+          "brake_MJ": 0.0063281513472134105, "soc_delta_corr": 0.9981522760159974,
+          "mpc_calls": 45, "mpc_failures": 0},
+    3.0: {"J_st": 3.3373876961351643, "J_sc": 0.0, "J_en": 0.03516820626983802,
+          "mean_abs_speed_error_mph": 2.4689673731793143, "supplied_MJ": 0.08433946059485897,
+          "brake_MJ": 0.007059040683395667, "soc_delta_corr": 0.9844667948056319,
+          "mpc_calls": 15, "mpc_failures": 0},
 }
 
 

@@ -101,8 +101,12 @@ ONE_WAY_CLUTCH_WIDTH = 0.005
 
 
 def _clutch_lock(omega: float) -> float:
-    """The locked fraction 1 / (1 + exp((omega - omega_0) / w)), overflow-free."""
+    """The locked fraction 1 / (1 + exp((omega - omega_0) / w)), overflow-free; elementwise
+    on an array (the energy audit evaluates a hold's nodes at once)."""
     arg = (omega - ONE_WAY_CLUTCH_ONSET) / ONE_WAY_CLUTCH_WIDTH
+    if isinstance(arg, np.ndarray):
+        e = np.exp(-np.minimum(np.abs(arg), 700.0))
+        return np.where(arg >= 0.0, e / (1.0 + e), 1.0 / (1.0 + e))
     if arg >= 0.0:
         e = math.exp(-min(arg, 700.0))
         return e / (1.0 + e)
