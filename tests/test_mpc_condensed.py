@@ -25,7 +25,7 @@ from ccdmpc_problems.hev import BASE_DESIGN
 DATA = np.load(Path(__file__).parent / "data" / "hev_mpc_instances.npz")
 CALLS = range(DATA["x"].shape[0])
 #: Tight Clarabel settings for the comparisons (both forms).
-TIGHT = {"max_iter": 400, "tol_gap_abs": 1e-13, "tol_gap_rel": 1e-15, "tol_feas": 1e-13,
+TIGHT = {"max_iter": 400, "tol_gap_abs": 1e-13, "tol_gap_rel": 1e-14, "tol_feas": 1e-12,
          "tol_ktratio": 1e-11, "static_regularization_constant": 1e-10}
 
 

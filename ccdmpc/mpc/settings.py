@@ -40,7 +40,8 @@ class MPCSettings:
         unique; the paper has none: 0 reproduces it literally). The default, 100, makes a
         move of 1 % of an input's range cost like a 0.01 rad/s speed error at phi_3 = 100;
         at 1e-2 (the default until session 4) the penalty was negligible and the MPC moved
-        the HEV's rectifier duty on differences of rounding (README, "Decisions").
+        a power-split
+        hybrid's rectifier duty on differences of rounding (README, "Decisions").
     input_effort_weight : float
         Scale of the problem's input-effort penalty (``ControlSpec.input_effort``, e.g. on
         brake and throttle): breaks the tie between, e.g., driving the motor and braking at
