@@ -34,6 +34,7 @@ from ccdmpc.problem import problems_package  # noqa: E402
 problems_package()  # from a checkout: problems/ imports as ccdmpc_problems
 
 from mpc_parts import bench_mpc_parts, render_mpc_parts  # noqa: E402
+from whole_process import bench_whole_process, render_whole_process  # noqa: E402
 
 
 def one_evaluation(args) -> dict:
@@ -52,7 +53,8 @@ def one_evaluation(args) -> dict:
             "plant_s": m.get("plant_s"), "mpc_wall_s": m.get("mpc_wall_s"),
             "linearize_s": m.get("linearize_s"), "objectives_s": m.get("objectives_s"),
             "mpc_calls": m.get("mpc_calls"), "mpc_failures": m.get("mpc_failures"),
-            "plant_rhs": m.get("plant_rhs"),
+            "plant_rhs": m.get("plant_rhs"), "plant_jac": m.get("plant_jac"),
+            "plant_steps": m.get("plant_steps"),
             "mean_abs_speed_error_mph": m.get("mean_abs_speed_error_mph"),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
@@ -186,8 +188,12 @@ def main() -> int:
                         help="closed loops per checkout for the per-part table")
     parser.add_argument("--parts-clocks", nargs="+", choices=("cpu", "wall"),
                         default=["cpu", "wall"], help="clocks of the per-part table's runs")
-    parser.add_argument("--only", choices=("all", "mpc-parts"), default="all",
-                        help="mpc-parts: only the per-part MPC table (printed, not written)")
+    parser.add_argument("--only", choices=("all", "mpc-parts", "whole"), default="all",
+                        help="mpc-parts / whole: only that table (printed, not written)")
+    parser.add_argument("--whole-vs", type=Path, default=None,
+                        help="a checkout (e.g. a worktree of eb84cc9) whose whole simulate "
+                        "process is timed in turn with this one's")
+    parser.add_argument("--whole-rounds", type=int, default=3)
     parser.add_argument("--parallel-evals", type=int, default=4)
     parser.add_argument("--accuracy-span", type=float, default=120.0,
                         help="seconds of UDDS replayed for the plant-accuracy table")
@@ -197,6 +203,12 @@ def main() -> int:
                           .cpu_count(), "platform": platform.platform()},
               "until_s": args.until, "repeats": args.repeats,
               "parallel_evals": args.parallel_evals}
+    if args.whole_vs is not None:
+        report["whole_process"] = bench_whole_process(args.whole_vs.resolve(), args.until,
+                                                      args.whole_rounds)
+        if args.only == "whole":
+            print("\n".join(render_whole_process(report["whole_process"])))
+            return 0
     report["mpc_parts"] = bench_mpc_parts(args.until, args.compare, args.parts_repeats,
                                           clocks=tuple(args.parts_clocks))
     if args.only == "mpc-parts":
@@ -227,16 +239,18 @@ def render(r: dict) -> str:
         f"{r['machine']['python']}); medians; wall-clock on this machine. Evaluations: {span}; "
         f"{r.get('repeats', '?')} repeats per phi_1, {r.get('parallel_evals', '?')} evaluations "
         "per throughput run.", "",
+        *(render_whole_process(r["whole_process"]) if "whole_process" in r else []),
         *render_mpc_parts(r["mpc_parts"]),
         "", "## Closed-loop evaluations of the base design", "",
         "| phi_1 (s) | wall (s) | plant (s) | MPC (s) | linearize (s) | objectives (s) | "
-        "MPC calls | failures | plant RHS | mean error (mph) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "MPC calls | failures | BDF steps | plant RHS | plant Jacobians | mean error (mph) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for dt, e in ev.items():
         lines.append(f"| {dt} | {e['wall_s']:.1f} | {e['plant_s']:.1f} | {e['mpc_wall_s']:.1f} | "
                      f"{e['linearize_s']:.2f} | {e['objectives_s']:.1f} | {e['mpc_calls']:.0f} | "
-                     f"{e['mpc_failures']:.0f} | {e['plant_rhs']:.0f} | "
+                     f"{e['mpc_failures']:.0f} | {e.get('plant_steps') or 0:.0f} | "
+                     f"{e['plant_rhs']:.0f} | {e.get('plant_jac') or 0:.0f} | "
                      f"{e['mean_abs_speed_error_mph']:.2f} |")
     e1 = ev.get("1.0", {})
     if e1:

@@ -135,7 +135,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     timings = {"linearize_s": 0.0, "mpc_setup_s": 0.0, "mpc_solve_s": 0.0, "mpc_wall_s": 0.0,
                "plant_s": 0.0, "objectives_s": 0.0, "reduction_s": 0.0}
     counters = {"mpc_calls": 0, "mpc_failures": 0, "mpc_compiles": 0, "plant_rhs": 0,
-                "plant_jac": 0}
+                "plant_jac": 0, "plant_steps": 0}
     times, states, applied = [0.0], [], []
     failure_statuses: dict[str, int] = {}
     status, reason = "ok", ""
@@ -237,6 +237,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
             timings["plant_s"] += time.perf_counter() - t_pl
             counters["plant_rhs"] += result.n_rhs
             counters["plant_jac"] += result.n_jac
+            counters["plant_steps"] += 0 if result.step_times is None else len(result.step_times)
             if not result.success:
                 status, reason = "failed", f"plant integration failed at t={t:.3f} s: " \
                                            f"{result.message}"
