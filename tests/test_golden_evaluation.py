@@ -31,13 +31,13 @@ RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.11428738455335485, "J_sc": 0.0, "J_en": 0.04187136823855036,
-          "mean_abs_speed_error_mph": 0.35854657648813076, "supplied_MJ": 0.08973680286921805,
-          "brake_MJ": 0.0063281513472134105, "soc_delta_corr": 0.9981522760159974,
+    1.0: {"J_st": 0.15428855101555825, "J_sc": 0.0, "J_en": 0.04275552280292673,
+          "mean_abs_speed_error_mph": 0.45764942543198306, "supplied_MJ": 0.11636789904375948,
+          "brake_MJ": 6.159322379373642e-08, "soc_delta_corr": 0.9981706235254829,
           "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.3373876961351643, "J_sc": 0.0, "J_en": 0.03516820626983802,
-          "mean_abs_speed_error_mph": 2.4689673731793143, "supplied_MJ": 0.08433946059485897,
-          "brake_MJ": 0.007059040683395667, "soc_delta_corr": 0.9844667948056319,
+    3.0: {"J_st": 3.3453615426524, "J_sc": 0.0, "J_en": 0.03505586212188694,
+          "mean_abs_speed_error_mph": 2.457194925595568, "supplied_MJ": 0.10152693300295534,
+          "brake_MJ": 0.007563338526890579, "soc_delta_corr": 0.9830773116026517,
           "mpc_calls": 15, "mpc_failures": 0},
 }
 

@@ -37,11 +37,11 @@ class MPCSettings:
         Floor of the ``"relative"`` band as a fraction of each input's range.
     input_change_weight : float
         Penalty on squared input changes, each normalized by its range (makes the optimum
-        unique; the paper has none: 0 reproduces it literally). The default, 100, makes a
-        move of 1 % of an input's range cost like a 0.01 rad/s speed error at phi_3 = 100;
-        at 1e-2 (the default until session 4) the penalty was negligible and the MPC moved
-        a power-split
-        hybrid's rectifier duty on differences of rounding (README, "Decisions").
+        unique; the paper has none: 0 reproduces it literally). The default, 1000, makes a
+        move of 1 % of an input's range cost like a 0.03 rad/s speed error at phi_3 = 100;
+        at 1e-2 (the default until session 4) the penalty was negligible, and the MPC moved
+        a power-split hybrid's rectifier duty on differences of rounding (README,
+        "Decisions where the paper is silent").
     input_effort_weight : float
         Scale of the problem's input-effort penalty (``ControlSpec.input_effort``, e.g. on
         brake and throttle): breaks the tie between, e.g., driving the motor and braking at
@@ -79,7 +79,7 @@ class MPCSettings:
     inputs_applied: int = 2
     band: str = "relative"
     band_floor: float = 0.1
-    input_change_weight: float = 100.0
+    input_change_weight: float = 1000.0
     input_effort_weight: float = 1e-2
     energy_price_scale: float = 1.0
     solver: str = "CLARABEL"
