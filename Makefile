@@ -29,12 +29,14 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
-# Full benchmark: whole-UDDS evaluations for each phi_1, 3 repeats, 4 evaluations per
-# throughput run (about 25 minutes here). The committed report used
-# BENCH_ARGS="--repeats 2 --parallel-evals 2" (16 minutes).
+# Full benchmark: the MPC call part by part, whole-UDDS evaluations for each phi_1, the
+# throughput runs, the plant-accuracy table. The committed report (session 4) compared
+# against worktrees of the session-3 main and of eb84cc9 (git worktree add ../base eb84cc9):
+# make bench BENCH_ARGS="--repeats 2 --compare ../main ../base --parts-clocks cpu \
+#     --whole-vs ../base --whole-rounds 3"        (about 15 minutes here)
 # A quick look: make bench BENCH_ARGS="--until 60 --repeats 1 --parallel-evals 4"
-# The MPC call part by part only, against another checkout (printed, nothing written):
-# make bench BENCH_ARGS="--only mpc-parts --until 120 --compare /work/base-eb84cc9"
+# Only the whole simulate process against another checkout (printed, nothing written):
+# make bench BENCH_ARGS="--only whole --whole-vs ../base"
 BENCH_ARGS ?=
 bench: $(STAMP)
 	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md $(BENCH_ARGS)

@@ -198,6 +198,8 @@ def main() -> int:
     parser.add_argument("--accuracy-span", type=float, default=120.0,
                         help="seconds of UDDS replayed for the plant-accuracy table")
     args = parser.parse_args()
+    if args.only == "whole" and args.whole_vs is None:
+        parser.error("--only whole needs --whole-vs CHECKOUT")
     t0 = time.perf_counter()
     report = {"machine": {"python": platform.python_version(), "cpus": __import__("os")
                           .cpu_count(), "platform": platform.platform()},
@@ -231,7 +233,6 @@ def main() -> int:
 
 def render(r: dict) -> str:
     ev, par = r["evaluation"], r["parallel"]
-    parts = r["mpc_parts"]["checkouts"]["this branch"]
     span = "full UDDS (1369 s)" if r["until_s"] is None else f"first {r['until_s']:g} s of UDDS"
     lines = [
         "# Benchmarks", "",
@@ -272,15 +273,27 @@ def render(r: dict) -> str:
               *render_accuracy(r["plant_accuracy"]),
               "## Targets", "",
               "| target | measured |", "|---|---|",
-              f"| UDDS evaluation at phi_1 = 1 s <= 1.8 s | "
-              f"{e1.get('wall_s', float('nan')):.1f} s ({span}) |",
-              f"| MPC call: cvxpy's part (update + retrieval) | "
-              f"{parts['update_ms'] + parts['retrieve_ms']:.2f} ms |",
-              f"| parallel efficiency >= 90 % | {par['parallel_efficiency_2']:.0%} |",
+              "| whole simulate process >= 4x faster than eb84cc9 (side by side) | "
+              + (f"{r['whole_process']['speedup']:.2f}x" if "whole_process" in r else "not run")
+              + " |",
+              f"| MPC call <= 0.5x eb84cc9's (linearization + MPC) | "
+              f"{_call_ratio(r)} |",
               f"| peak memory <= 500 MB per worker | "
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
+              f"| objectives <= 0.3 s per evaluation (phi_1 = 1 s) | "
+              f"{e1.get('objectives_s', float('nan')):.2f} s |",
               "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", "", *PROFILE_NOTES]
     return "\n".join(lines)
+
+
+def _call_ratio(r: dict) -> str:
+    """This branch's MPC call (linearization + MPC) over eb84cc9's, if it was compared."""
+    cols = r["mpc_parts"]["checkouts"]
+    this = cols.get("this branch", {})
+    other = next((v for k, v in cols.items() if "eb84cc9" in k), None)
+    if not other or "call_ms" not in this or "call_ms" not in other:
+        return "not compared"
+    return f"{this['call_ms'] / other['call_ms']:.2f}x ({this['call_ms']:.2f} ms)"
 
 
 def _scaling(r: dict, workers: int) -> float:
@@ -305,59 +318,24 @@ def render_accuracy(acc: dict) -> list[str]:
 
 
 PROFILE_NOTES = [
-    "## What bounds an evaluation, and what was tried",
+    "## What bounds an evaluation (session 4, measured part by part on this machine)",
     "",
-    "Figures in this section were measured on this machine, quiet, with single-threaded BLAS.",
-    "",
-    "* **Where the time goes.** The plant is about two thirds of an evaluation and the MPC",
-    "  about a quarter (tables above). `solve_ivp(BDF)` restarts at every input hold, because",
-    "  the inputs jump there.",
-    "  * Each restart has to resolve the microsecond transients of the electrical states: the",
-    "    bus and converter capacitances behind 1e-4 ohm links, with a fastest mode of 3.7 us.",
-    "    A 1 s hold takes about 100 BDF steps and 200 right-hand sides at rtol = 1e-5; at",
-    "    rtol = 1e-6, 35-45 of its 100-160 steps fell in the first millisecond.",
-    "  * One step costs about 0.45 ms: two right-hand sides of 90 us each, and about 200 us of",
-    "    scipy's own Python per step (Newton loop, error norms, dense output).",
-    "* **Right-hand side, 333 us -> 90 us** (session 1 had already taken it from 730 us).",
-    "  * The residual is one numba-compiled pass over the ~400 vertex-edge contributions",
-    "    (`ccdmpc/model/contributions.py`). It is tested against a numpy oracle to 1e-12.",
-    "  * BDF's LU factorizations and solves call LAPACK directly (`LapackBDF`). The steps and",
-    "    the numbers are the same, which is tested.",
-    "  * Edge parameters are evaluated once per algebraic solve when they read no algebraic",
-    "    state. The cached LU of the algebraic block is reused per input.",
-    "* **Integrator tolerance, 1e-6 -> 1e-5, on evidence** (the plant-accuracy table).",
-    "  * Replaying recorded closed-loop inputs open loop over 120 s, rtol = 1e-5 stays",
-    "    within 1.3e-4 rad/s of wheel speed, 5e-7 of SOC and 4e-4 K of every temperature of",
-    "    an rtol = 1e-8 reference. It needs 30 % fewer right-hand sides than 1e-6.",
-    "  * In closed loop over 60 s, J_st and J_en stayed within 1 % of the rtol = 1e-6 and",
-    "    1e-7 runs.",
-    "  * rtol = 1e-4 moved J_en by 9 % and was not adopted.",
-    "* **Tried, not adopted:**",
-    "  * *Quasi-steady reduction* (`PlantSettings.quasi_steady_below_s`). It makes the",
-    "    states that carry the sub-millisecond modes algebraic and keeps every slower",
-    "    eigenvalue within 1 %. It needs 40 % fewer right-hand sides than the default, but",
-    "    the replay moves SOC by 3e-4, temperatures by 0.3 K and the battery current by 4 A.",
-    "    It stays an option, off by default.",
-    "  * *Condensing the QP, first attempt:* exact elimination of the 77 algebraic states",
-    "    of the Euler prediction model (345 variables instead of 730) reached the same",
-    "    optimum, but Clarabel took 48 ms instead of 25 ms: dense condensed blocks fill the",
-    "    KKT factor. The exact-hold form condenses onto the free inputs with *causal* maps",
-    "    (a stage's outputs depend on its own and earlier inputs only), keeps one dense row",
-    "    per predicted output, and no dense row twice (the bounds act on output variables):",
-    "    Clarabel then takes about 0.09 ms an iteration (the per-part table above).",
-    "  * *Clarabel settings:* iterative refinement costs a third of each iteration; the",
-    "    exact-hold form runs without it and retries with it (`mpc_retries`). Equilibration,",
-    "    step fraction and regularization settings changed neither iterations nor time.",
-    "  * *A `first_step` hint:* BDF rejects it down to 1e-6 s anyway.",
-    "* **Why 1.8 s per evaluation is out of reach with this stack.**",
-    "  * A UDDS evaluation has 685 MPC calls; at 3-4 ms a call (its linearization included)",
-    "    the MPC needs 2-3 s, the floor of Clarabel's 13-14 iterations being about 1.2 ms.",
-    "  * The BDF plant needs about 100 steps per held second, about 47 s over UDDS.",
-    "  * Reaching 1.8 s would take a different integrator (for example an implicit",
-    "    fixed-step scheme that steps over the transients), or a compiled QP solver with warm",
-    "    starts. Both are outside the stack the user fixed.",
-    "* **Parallel efficiency** is bounded by the machine. The calibration line above runs the",
-    "  same pure-Python loop in 1 and 2 processes. Workers already use one BLAS thread each.",
+    "* **Plant**, about 5.7 ms per 1 s hold, about 50 us per BDF step (about 104 steps per",
+    "  hold): right-hand sides about 18 us per step (2.1 per step at about 8.5 us, of which",
+    "  about 4 us is the problem's Python edge parameters), scipy BDF's control logic in",
+    "  Python about 11 us, the compiled step and Newton kernels about 8 us, the sparse LU",
+    "  about 2.5 us, and about 1 ms fixed per hold for the restart. One right-hand side went",
+    "  from 36-40 us (eb84cc9) to 8.0-8.3 us and one Jacobian from 421-449 us to 35-43 us,",
+    "  measured alternately in one script. The step count is the model's: the error norms",
+    "  are dominated by a lightly damped generator-current / rectifier-voltage oscillation",
+    "  (about 3 Hz, damping ratio 0.006 while the rectifier duty is near 0) that every input",
+    "  jump excites. Quasi-steady states below 1e-3 s cut the steps by 20 % but grew the",
+    "  plant's error about 100x (kept off).",
+    "* **Objectives and the energy audit**, about 1.5 ms per hold over its 200-300 audit",
+    "  nodes: the compiled solve and flows about 0.35 ms, the problem's edge parameters over",
+    "  the nodes about 0.5 ms, numpy overhead the rest.",
+    "* **MPC call** (table above): Clarabel's interior-point iterations (no warm start in",
+    "  Clarabel) and the hold maps' matrix functions; the floors are in the table.",
     "",
 ]
 
