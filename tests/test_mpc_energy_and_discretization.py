@@ -104,7 +104,8 @@ def test_price_feedback_factor_is_as_documented():
 def test_pricing_battery_power_makes_the_plan_draw_less():
     base = battery_bus.control_spec()
     spec = replace(base, energy_prices={"battery.e2": 1.0})
-    settings = MPCSettings(dt_s=0.5, discretization="backward_euler")
+    # a small input-change weight, so that the price (not the move penalty) sets the plan
+    settings = MPCSettings(dt_s=0.5, discretization="backward_euler", input_change_weight=1e-2)
     drawn = {}
     for scale in (0.0, 1e-2):
         model, x, u, xs, lin, mpc = _toy(replace(settings, energy_price_scale=scale), spec)
