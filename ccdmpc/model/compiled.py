@@ -23,6 +23,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ccdmpc.model.sparse_lu import solve_factored
+
 #: Header of the per-hold index array: its sizes, then the dynamic and algebraic indices
 #: and the algebraic factorization's pivots.
 N_STATES, N_EDGES, N_INPUTS, N_ALGEBRAIC, N_ALGEBRAIC_CONTRIBUTIONS, HEADER = 0, 1, 2, 3, 4, 5
@@ -300,48 +302,13 @@ def _lu_factor(A, piv):
                     A[i, j] -= m * A[k, j]
 
 
-def sparse_factors(lu: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The nonzeros of a ``getrf`` factorization row by row: ``(l_ptr, l_idx, l_val,
-    u_ptr, u_idx, u_val, diagonal)`` (strict lower, strict upper, diagonal)."""
-    lu = np.asarray(lu)
-    lower, upper = np.tril(lu, -1), np.triu(lu, 1)
-    out = []
-    for part in (lower, upper):
-        rows, cols = np.nonzero(part)
-        ptr = np.zeros(lu.shape[0] + 1, dtype=np.int64)
-        np.add.at(ptr, rows + 1, 1)
-        out += [np.cumsum(ptr), cols.astype(np.int64), part[rows, cols].copy()]
-    return (*out, np.diag(lu).copy())
-
-
 @numba.njit(cache=True, nogil=True)
-def _sparse_lu_solve(piv, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, diag, b):
-    """:func:`_lu_solve` over the factors' nonzeros only."""
-    n = b.size
-    for i in range(n):
-        p = piv[i]
-        if p != i:
-            b[i], b[p] = b[p], b[i]
-    for i in range(n):
-        s = b[i]
-        for e in range(l_ptr[i], l_ptr[i + 1]):
-            s -= l_val[e] * b[l_idx[e]]
-        b[i] = s
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for e in range(u_ptr[i], u_ptr[i + 1]):
-            s -= u_val[e] * b[u_idx[e]]
-        b[i] = s / diag[i]
-
-
-@numba.njit(cache=True, nogil=True)
-def full_states_and_flows(Z, u, A, ints, floats, alg, n_ac, piv, l_ptr, l_idx, l_val, u_ptr,
-                          u_idx, u_val, diag, tol, e_tails, e_heads, e_inputs, e_coef,
-                          n_states, flows):
+def full_states_and_flows(Z, u, A, ints, floats, alg, n_ac, lu_ints, lu_vals, tol, e_tails,
+                          e_heads, e_inputs, e_coef, n_states, flows):
     """Solve the algebraic entries of each row of ``Z`` in place and fill its edge flows.
 
-    ``A[k]`` holds ``psi * alpha`` at point ``k``; the factorization comes as
-    :func:`sparse_factors`. The same one-step solve and acceptance test as
+    ``A[k]`` holds ``psi * alpha`` at point ``k``; the factorization comes packed by
+    :func:`ccdmpc.model.sparse_lu.pack_factors`. The same one-step solve and acceptance test as
     :func:`rhs_kernel` (the dynamic rows' residual is not needed here). Returns a mask of
     the rows that passed (the others are left to the caller).
     """
@@ -357,7 +324,7 @@ def full_states_and_flows(Z, u, A, ints, floats, alg, n_ac, piv, l_ptr, l_idx, l
         _residual(z, u, a, ints, floats, 0, n_ac, f, scale[:0])
         for i in range(alg.size):
             step[i] = f[alg[i]]
-        _sparse_lu_solve(piv, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, diag, step)
+        solve_factored(lu_ints, lu_vals, step)
         for i in range(alg.size):
             z[alg[i]] -= step[i]
             f[alg[i]] = 0.0

@@ -21,9 +21,9 @@ from ccdmpc.model.compiled import (
     full_states_and_flows,
     jacobian_kernel,
     rhs_kernel,
-    sparse_factors,
 )
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
+from ccdmpc.model.sparse_lu import pack_factors
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
 
@@ -329,9 +329,9 @@ class HoldFunctions:
         A = self._batch_parameters(XD, XS)
         flows = np.empty((XD.shape[0], model.n_edges))
         if self._sparse_lu is None:
-            self._sparse_lu = sparse_factors(self.lu[0])
+            self._sparse_lu = pack_factors(*self.lu)
         ok = full_states_and_flows(Z, self.u, A, s.ints, s.floats, s.alg,
-                                   s.n_algebraic_contributions, self.lu[1], *self._sparse_lu,
+                                   s.n_algebraic_contributions, *self._sparse_lu,
                                    _TOL, s.e_tails, s.e_heads, s.e_inputs, s.e_coef, n, flows)
         for p in np.flatnonzero(~ok):
             Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u, XS[p])

@@ -27,9 +27,7 @@ def factor_newton_matrix(J, c):
         for j in range(n):
             W[i, j] = -c * J[i, j]
         W[i, i] += 1.0
-    ints = np.empty(2 * n + 2 + 2 * n * n, dtype=np.int64)
-    vals = np.empty(2 * n * n + n)
-    piv = ints[:n]
+    piv = np.empty(n, dtype=np.int64)
     cols = np.empty(n, dtype=np.int64)
     for k in range(n):
         p = k
@@ -57,6 +55,18 @@ def factor_newton_matrix(J, c):
                 W[i, k] = f
                 for q in range(m):
                     W[i, cols[q]] -= f * W[k, cols[q]]
+    return pack_factors(W, piv)
+
+
+@numba.njit(cache=True, nogil=True)
+def pack_factors(W, piv):
+    """``(ints, vals)`` (the module text's layout) of a ``getrf`` factorization: ``W`` holds
+    L's strict lower part and U (as ``scipy.linalg.lu_factor`` returns it), ``piv`` its
+    0-based pivots. Only the nonzeros are kept, row by row."""
+    n = W.shape[0]
+    ints = np.empty(2 * n + 2 + 2 * n * n, dtype=np.int64)
+    vals = np.empty(2 * n * n + n)
+    ints[:n] = piv
     l_ptr = ints[n:2 * n + 1]
     u_ptr = ints[2 * n + 1:3 * n + 2]
     l_idx = ints[3 * n + 2:3 * n + 2 + n * n]
