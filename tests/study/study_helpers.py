@@ -123,3 +123,18 @@ def hammer_store(store_path: str, writer: int, n: int, shared: int) -> int:
     finally:
         store.close()
     return inserted
+
+
+def count_rows(store: Path, table: str) -> int:
+    """Rows of ``table`` in ``store``, read-only (0 while the store or its schema does not
+    exist yet: a study may be starting in another process)."""
+    if not store.exists():
+        return 0
+    try:
+        db = sqlite3.connect(f"{store.resolve().as_uri()}?mode=ro", uri=True, timeout=5)
+        try:
+            return db.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+        finally:
+            db.close()
+    except sqlite3.OperationalError:  # not created yet
+        return 0

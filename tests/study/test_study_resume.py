@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from study_helpers import snapshot
+from study_helpers import count_rows, snapshot
 
 from ccdmpc.cli import main
 from ccdmpc.study.optimize import run_study
@@ -18,16 +18,7 @@ LONGER = {"algorithm": {"pop_size": 6, "n_gen": 4}, "run": {"until_s": 8.0},
 
 
 def stored(store) -> int:
-    if not store.exists():
-        return 0
-    try:
-        db = sqlite3.connect(f"{store.resolve().as_uri()}?mode=ro", uri=True, timeout=5)
-        try:
-            return db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
-        finally:
-            db.close()
-    except sqlite3.OperationalError:  # schema not created yet
-        return 0
+    return count_rows(store, "evaluations")
 
 
 def start(path, store, *extra):

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+from study_helpers import count_rows
+
 from ccdmpc.cli import main
 from ccdmpc.study.optimize import run_study
 
@@ -15,16 +17,7 @@ SLOW = {"algorithm": {"pop_size": 6, "n_gen": 60}, "run": {"until_s": 8.0}}
 
 
 def _progress_rows(store) -> int:
-    if not store.exists():
-        return 0
-    try:
-        db = sqlite3.connect(f"{store.resolve().as_uri()}?mode=ro", uri=True, timeout=5)
-        try:
-            return db.execute("SELECT COUNT(*) FROM progress").fetchone()[0]
-        finally:
-            db.close()
-    except sqlite3.OperationalError:  # not created yet
-        return 0
+    return count_rows(store, "progress")
 
 
 def status(store, study="toy"):
