@@ -23,7 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ccdmpc.model.sparse_lu import solve_factored
+from ccdmpc.model.sparse_lu import pack_factors, solve_factored
 
 #: Header of the per-hold index array: its sizes, then the dynamic and algebraic indices
 #: and the algebraic factorization's pivots.
@@ -227,23 +227,9 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
         piv = np.empty(na, dtype=np.int64)
         _lu_factor(aa, piv)
         # the factors' nonzeros, row by row (the algebraic block is very sparse)
-        l_ptr = np.zeros(na + 1, dtype=np.int64)
-        u_ptr = np.zeros(na + 1, dtype=np.int64)
-        l_idx = np.empty(na * na, dtype=np.int64)
-        u_idx = np.empty(na * na, dtype=np.int64)
-        nl = nu = 0
+        lu_ints, lu_vals = pack_factors(aa, piv)
         for i in range(na):
             finite = finite and aa[i, i] != 0.0
-            for j in range(na):
-                if aa[i, j] != 0.0:
-                    if j < i:
-                        l_idx[nl] = j
-                        nl += 1
-                    elif j > i:
-                        u_idx[nu] = j
-                        nu += 1
-            l_ptr[i + 1] = nl
-            u_ptr[i + 1] = nu
         if not finite:
             return False
         da_val = np.empty(da_rows.size)
@@ -254,20 +240,8 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
             j = ad_columns[q]
             for i in range(na):
                 col[i] = jx[alg[i], dyn[j]]
+            solve_factored(lu_ints, lu_vals, col)
             for i in range(na):
-                p = piv[i]
-                if p != i:
-                    col[i], col[p] = col[p], col[i]
-            for i in range(na):
-                s = col[i]
-                for e in range(l_ptr[i], l_ptr[i + 1]):
-                    s -= aa[i, l_idx[e]] * col[l_idx[e]]
-                col[i] = s
-            for i in range(na - 1, -1, -1):
-                s = col[i]
-                for e in range(u_ptr[i], u_ptr[i + 1]):
-                    s -= aa[i, u_idx[e]] * col[u_idx[e]]
-                col[i] = s / aa[i, i]
                 finite = finite and np.isfinite(col[i])
             for e in range(da_rows.size):
                 out[da_rows[e], j] -= da_val[e] * col[da_cols[e]]
