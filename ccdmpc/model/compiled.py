@@ -23,7 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ccdmpc.model.sparse_lu import pack_factors, solve_factored
+from ccdmpc.model.sparse_lu import factor_in_place, pack_factors, solve_factored
 
 #: Header of the per-hold index array: its sizes, then the dynamic and algebraic indices
 #: and the algebraic factorization's pivots.
@@ -225,7 +225,7 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
             for j in range(na):
                 aa[i, j] = jx[alg[i], alg[j]]
         piv = np.empty(na, dtype=np.int64)
-        _lu_factor(aa, piv)
+        factor_in_place(aa, piv)
         # the factors' nonzeros, row by row (the algebraic block is very sparse)
         lu_ints, lu_vals = pack_factors(aa, piv)
         for i in range(na):
@@ -248,32 +248,6 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
     for i in range(nd):
         out[i, i] -= f[dyn[i]] * inv[i] * dc[dyn[i]] * inv[i]
     return finite
-
-
-@numba.njit(cache=True, nogil=True)
-def _lu_factor(A, piv):
-    """In-place LU with partial pivoting (``getrf``'s choices; 0-based pivots)."""
-    n = A.shape[0]
-    for k in range(n):
-        p = k
-        best = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > best:
-                best = abs(A[i, k])
-                p = i
-        piv[k] = p
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-        d = A[k, k]
-        if d == 0.0:
-            continue
-        for i in range(k + 1, n):
-            A[i, k] /= d
-            m = A[i, k]
-            if m != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= m * A[k, j]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -28,6 +28,16 @@ def factor_newton_matrix(J, c):
             W[i, j] = -c * J[i, j]
         W[i, i] += 1.0
     piv = np.empty(n, dtype=np.int64)
+    factor_in_place(W, piv)
+    return pack_factors(W, piv)
+
+
+@numba.njit(cache=True, nogil=True)
+def factor_in_place(W, piv):
+    """LU of ``W`` in place with partial pivoting, ``getrf``'s choices (the first entry of
+    largest magnitude in each column; 0-based pivots into ``piv``), updating only the
+    nonzeros of each pivot row and column."""
+    n = W.shape[0]
     cols = np.empty(n, dtype=np.int64)
     for k in range(n):
         p = k
@@ -55,7 +65,6 @@ def factor_newton_matrix(J, c):
                 W[i, k] = f
                 for q in range(m):
                     W[i, cols[q]] -= f * W[k, cols[q]]
-    return pack_factors(W, piv)
 
 
 @numba.njit(cache=True, nogil=True)
