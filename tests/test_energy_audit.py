@@ -102,9 +102,9 @@ def hev_600s():
     nodes = []
     original = EnergyAudit.add_hold
 
-    def capture(self, times, states, flows):
+    def capture(self, times, states, flows, weights=None):
         nodes.append((np.array(states), np.array(flows)))
-        return original(self, times, states, flows)
+        return original(self, times, states, flows, weights)
 
     EnergyAudit.add_hold = capture
     try:

@@ -26,18 +26,18 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "5"
+PINNED_VERSION = "6"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
     1.0: {"J_st": 0.15428855101555825, "J_sc": 0.0, "J_en": 0.04275552280292673,
-          "mean_abs_speed_error_mph": 0.45764942543198306, "supplied_MJ": 0.11636789904375948,
-          "brake_MJ": 6.159322379373642e-08, "soc_delta_corr": 0.9981706235254829,
+          "mean_abs_speed_error_mph": 0.45764942543198306, "supplied_MJ": 0.11636788064082754,
+          "brake_MJ": 6.15903876029613e-08, "soc_delta_corr": 0.9981706235254829,
           "mpc_calls": 45, "mpc_failures": 0},
     3.0: {"J_st": 3.3453615426524, "J_sc": 0.0, "J_en": 0.03505586212188694,
-          "mean_abs_speed_error_mph": 2.457194925595568, "supplied_MJ": 0.10152693300295534,
-          "brake_MJ": 0.007563338526890579, "soc_delta_corr": 0.9830773116026517,
+          "mean_abs_speed_error_mph": 2.457194925595568, "supplied_MJ": 0.10152694853198085,
+          "brake_MJ": 0.007563337777638538, "soc_delta_corr": 0.9830773116026517,
           "mpc_calls": 15, "mpc_failures": 0},
 }
 

@@ -118,18 +118,21 @@ class EnergyAudit:
                                     "wheel_net", "generating", "motoring", "charge",
                                     "charge_squared", "time"), 0.0)
 
-    def add_hold(self, times: np.ndarray, states: np.ndarray, flows: np.ndarray) -> None:
+    def add_hold(self, times: np.ndarray, states: np.ndarray, flows: np.ndarray,
+                 weights: np.ndarray | None = None) -> None:
         """Integrate one hold: ``times`` (k,), full ``states`` (k, n), edge ``flows`` (k, m).
 
         The first row is the hold's start, evaluated with the hold's input. Every
-        integrand is one column of a single product with the flows, integrated by the
-        trapezoid rule as one weighted sum (:func:`trapezoid_weights`).
+        integrand is one column of a single product with the flows, integrated as one
+        weighted sum: ``weights`` (k,), s, are the nodes' quadrature weights
+        (:func:`ccdmpc.closedloop.hold_nodes.node_weights`), by default the trapezoid
+        rule's (:func:`trapezoid_weights`).
         """
         t = np.asarray(times, float)
         if t.size < 2:
             return
         flows = np.asarray(flows, float)
-        w = trapezoid_weights(t)
+        w = trapezoid_weights(t) if weights is None else np.asarray(weights, float)
         columns = flows @ self._columns
         n = self.totals.size
         self.totals += w @ columns[:, :n]

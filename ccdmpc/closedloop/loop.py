@@ -19,6 +19,7 @@ import numpy as np
 
 from ccdmpc.closedloop.cycle import MPS_TO_MPH, DriveCycle
 from ccdmpc.closedloop.energy_audit import EnergyAudit
+from ccdmpc.closedloop.hold_nodes import measure_hold
 from ccdmpc.closedloop.prediction_check import PredictionCheck
 from ccdmpc.closedloop.record import ClosedLoopResult
 from ccdmpc.linearization.linearize import linearize
@@ -65,32 +66,6 @@ def _grid(t0: float, t1: float, step: float) -> np.ndarray:
     first = np.floor(t0 / step + 1e-9) + 1
     last = np.floor(t1 / step + 1e-9)
     return np.arange(first, last + 1) * step if last >= first else np.zeros(0)
-
-
-def _dense_hold(plant: Plant, t0: float, x0: np.ndarray, u: np.ndarray, result):
-    """Full states and edge flows at a hold's start (with its input), at its samples and at
-    its accepted integrator steps (which resolve the fast transients), in time order.
-
-    Returns the times, states, flows and the mask of the rows that are samples.
-    """
-    plant_model = plant.model
-    dyn = [np.asarray(x0)[plant_model.dynamic_index][None, :]]
-    times = [np.array([t0])]
-    for t, x in ((result.sample_times, result.samples), (result.step_times, result.step_states)):
-        if t is not None and len(t):
-            times.append(np.asarray(t, float))
-            dyn.append(np.asarray(x, float))
-    t_all, first = np.unique(np.concatenate(times), return_index=True)
-    x_all = np.concatenate(dyn)[first]
-    is_sample = np.isin(t_all, result.sample_times) if result.sample_times is not None \
-        else np.zeros(t_all.size, bool)
-    functions = plant.last_functions
-    if functions is not None and np.array_equal(functions.u, u):
-        states, flows = functions.states_and_flows(x_all, t_all)
-        return t_all, states, flows, is_sample
-    pairs = [plant_model.full_state_and_flows(xd, u, plant_model.sink_values(s))
-             for xd, s in zip(x_all, t_all, strict=True)]
-    return t_all, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), is_sample
 
 
 def _range_violation(spec: ControlSpec, names: list[str], times, states) -> str:
@@ -190,6 +165,9 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     energy_every = max(1, int(round(objective_settings.energy_sample_interval_s
                                     / objective_settings.sample_interval_s)))
     sample_counter = 0
+    sampled = set(np.atleast_1d(track).tolist()) | set(np.atleast_1d(bound_idx).tolist()) \
+        | {names.index(r.state) for r in spec.physical_ranges}
+    full_samples = bool(plant_model.algebraic[sorted(sampled)].any()) if sampled else False
     while t < t_end - 1e-9 and status == "ok":
         stage_times = t + dt * np.arange(N + 1)
         t_lin = time.perf_counter()
@@ -243,21 +221,25 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                                            f"{result.message}"
                 break
             t_obj = time.perf_counter()
-            hold_t, hold_x, hold_flows, on_grid = _dense_hold(plant, t, x, u_next, result)
-            audit.add_hold(hold_t, hold_x, hold_flows)
-            check.add_hold(hold_t, hold_x)
-            if np.any(on_grid):
-                ts = hold_t[on_grid]
-                tracked, bounded = hold_x[on_grid, track], hold_x[on_grid][:, bound_idx]
+            n_grid = 0 if result.sample_times is None else len(result.sample_times)
+            idx = np.arange(sample_counter + 1, sample_counter + n_grid + 1)
+            points = measure_hold(plant, t, x, u_next, result, idx % energy_every == 0,
+                                  full_samples)
+            audit.add_hold(points.node_times, points.node_states, points.node_flows,
+                           points.node_weights)
+            check.add_hold(points.node_times, points.node_states, points.node_weights)
+            reason = _range_violation(spec, names, points.node_times, points.node_states)
+            if n_grid:
+                ts, xs = points.sample_times, points.sample_states
+                tracked, bounded = xs[:, track], xs[:, bound_idx]
                 acc.add_samples(tracked - cycle.speed(ts) * scale, bounded)
-                idx = np.arange(sample_counter + 1, sample_counter + ts.size + 1)
-                pick = np.flatnonzero(idx % energy_every == 0)
-                acc.add_power(ts[pick], hold_flows[on_grid][pick] @ energy_row)
-                sample_counter += ts.size
-                reason = _range_violation(spec, names, hold_t, hold_x)
+                acc.add_power(points.node_times[points.energy_rows],
+                              points.node_flows[points.energy_rows] @ energy_row)
+                sample_counter += n_grid
+                reason = reason or _range_violation(spec, names, ts, xs)
             timings["objectives_s"] += time.perf_counter() - t_obj
             x, u, t = result.x, u_next, t1
-            if t1 - hold_t[0] < dt - 1e-9:
+            if t1 - points.node_times[0] < dt - 1e-9:
                 check.end_call(x, complete=False)
             times.append(t)
             states.append(x.copy())

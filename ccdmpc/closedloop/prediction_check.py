@@ -57,11 +57,15 @@ class PredictionCheck:
         self._x_start = np.asarray(x_now, float).copy()
         self._current_integral, self._duration = 0.0, 0.0
 
-    def add_hold(self, times: np.ndarray, states: np.ndarray) -> None:
-        """One applied hold: its sample ``times`` (from its start) and full ``states``."""
+    def add_hold(self, times: np.ndarray, states: np.ndarray,
+                 weights: np.ndarray | None = None) -> None:
+        """One applied hold: its node ``times`` (from its start), full ``states`` and the
+        nodes' quadrature ``weights`` (default: the trapezoid rule's)."""
         if self._open is not None and self.current is not None and len(times) > 1:
-            self._current_integral += float(hold_integral(
-                np.asarray(times), np.asarray(states)[:, self.current]))
+            current = np.asarray(states)[:, self.current]
+            self._current_integral += float(
+                hold_integral(np.asarray(times), current) if weights is None
+                else np.asarray(weights) @ current)
         if self._open is not None and len(times) > 1:
             self._duration += float(times[-1] - times[0])
 
