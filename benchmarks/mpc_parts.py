@@ -93,7 +93,7 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
     import scipy.linalg as sla
 
     from ccdmpc.linearization import linearize
-    from ccdmpc.mpc import MPCSettings, make_mpc
+    from ccdmpc.mpc import MPCSettings, make_controller
     from ccdmpc.mpc.hold_maps import SCALED_NORM, eliminate_algebraic, hold_maps
     from ccdmpc.problem import problems_package
     from ccdmpc.study.evaluate import problem_model
@@ -102,15 +102,19 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
     problems_package()
     data = np.load(instances)
     model, spec = problem_model("hev", BASE_DESIGN)
-    mpc = make_mpc(model, spec, MPCSettings(), data["prediction_algebraic"])
+    weights = set(np.asarray(data["weight"], float).tolist())
+    if len(weights) != 1:
+        raise ValueError("the instances must share one tracking weight (phi_3)")
+    mpc = make_controller(model, spec, MPCSettings(tracking_weight=weights.pop()),
+                          data["prediction_algebraic"])
     rows = {k: [] for k in PARTS}
     per_iteration, iterations = [], []
     n_calls = min(limit, data["x"].shape[0])
     for k in range(n_calls):
         x, u, xs = data["x"][k], data["u"][k], data["xs"][k]
-        ref, sinks, w = data["reference"][k], data["sinks"][k], float(data["weight"][k])
+        ref, sinks = data["reference"][k], data["sinks"][k]
         lin = linearize(model, x, u, xs)
-        mpc.solve(lin, x, u, ref, sinks, w)  # leaves its data in the persistent solver
+        mpc.solve(lin, x, u, ref, sinks)  # leaves its data in the persistent solver
         iterations.append(mpc.last_timing["iterations"])
         per_iteration.append(_best(mpc.lean.solver.solve, passes) / max(1, iterations[-1]))
         prices = mpc.prices_now(x)
@@ -138,7 +142,7 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
         Bv, T = np.zeros((nd, nv)), np.zeros((m, nv))
         rows["condense"].append(_best(lambda phi=phi, gam=gam, Bv=Bv, T=T: [
             phi @ Bv + gam @ T for _ in range(mpc.settings.horizon)], passes))
-        values = mpc.parameter_values(maps, lin, x, u, ref, w)
+        values = mpc.parameter_values(maps, lin, x, u, ref)
         lean = mpc.lean
         a, b, q, _ = lean.data(values)
         vec = lean.param_vec

@@ -94,9 +94,9 @@ def probe(until_s: float, save: str | None = None, cpu: bool = False) -> dict:
     for cls in _controller_classes():
         real = cls.__dict__["solve"]
 
-        def timed(self, lin, x, u, reference, sinks, weight, _real=real):
+        def timed(self, lin, x, u, reference, sinks, _real=real):
             t0 = time.perf_counter()
-            plan = _real(self, lin, x, u, reference, sinks, weight)
+            plan = _real(self, lin, x, u, reference, sinks)
             wall = time.perf_counter() - t0
             solve_s = plan.solve_s if not cpu or hasattr(self, "last_timing") \
                 else record["clarabel"]
@@ -109,7 +109,7 @@ def probe(until_s: float, save: str | None = None, cpu: bool = False) -> dict:
                 algebraic["mask"] = np.asarray(self.prediction_algebraic)
                 saved.append((np.asarray(x, float), np.asarray(u, float),
                               np.asarray(lin.xs, float), np.asarray(reference, float),
-                              np.asarray(sinks, float), float(weight)))
+                              np.asarray(sinks, float), float(self.settings.tracking_weight)))
             return plan
 
         cls.solve = timed

@@ -1,5 +1,7 @@
-"""The cvxpy MPC: DPP, agreement with an independently assembled QP, prediction quality,
+"""The cvxpy MPC: DPP, agreement with the direct-Clarabel oracle, prediction quality,
 failure fallback and compile counting."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,12 +11,13 @@ from ccdmpc.linearization import linearize
 from ccdmpc.model import build_model
 from ccdmpc.model.plant import Plant
 from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
-from ccdmpc.mpc.direct_qp import solve_direct
+from ccdmpc.mpc.backends import make_controller
 from ccdmpc.mpc.problem import MPCPlan
-from ccdmpc_problems.toys import battery_bus, thermal_loop
+from ccdmpc_problems.toys import battery_bus
 
 #: The sparse Eq. (11) form these tests check (forward Euler, the paper's cost).
-SPARSE = {"discretization": "forward_euler", "band": "additive", "energy_price_scale": 0.0}
+SPARSE = {"discretization": "forward_euler", "band": "additive", "energy_price_scale": 0.0,
+          "tracking_weight": 1.0}
 
 
 def _setup(build, spec, settings):
@@ -27,25 +30,31 @@ def _setup(build, spec, settings):
     return model, x, u, xs, lin, CentralizedMPC(model, spec, settings, alg)
 
 
+#: References the battery-bus fan can follow within the horizon (the thermal loop's plate
+#: does not respond to its pump within 2 s: a flat optimum would check nothing).
 CASES = [
     (battery_bus.build_system, battery_bus.control_spec, np.array([0, 50, 100, 150, 200.0])),
-    (thermal_loop.build_system, thermal_loop.control_spec, np.array([25, 30, 35, 40, 40.0])),
+    (battery_bus.build_system, battery_bus.control_spec, np.array([0, 20, 20, 10, 0.0])),
 ]
 
 
 @pytest.mark.parametrize("build, make_spec, reference", CASES)
-@pytest.mark.parametrize("band", ["additive", "multiplicative"])
-def test_cvxpy_mpc_matches_directly_assembled_clarabel_qp(build, make_spec, reference, band):
-    settings = MPCSettings(**{**SPARSE, "band": band}, dt_s=0.5)
-    model, x, u, xs, lin, mpc = _setup(build, make_spec(), settings)
-    assert mpc.problem.is_dpp()
+@pytest.mark.parametrize("band", ["additive", "multiplicative", "relative"])
+def test_condensed_mpc_matches_the_direct_clarabel_oracle(build, make_spec, reference, band):
+    settings = MPCSettings(band=band, dt_s=0.5, tracking_weight=100.0, input_change_weight=1e-2)
+    model = build_model(build())
+    u, xs = model.input_nominal.copy(), model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    lin = linearize(model, x, u, xs)
     sinks = np.tile(xs, (settings.horizon, 1))
-    plan = mpc.solve(lin, x, u, reference, sinks, 1.0)
-    direct = solve_direct(mpc, lin, x, u, reference, sinks, 1.0)
-    assert plan.success and direct.status == "Solved"
-    assert plan.objective == pytest.approx(direct.objective, rel=1e-5, abs=1e-8)
+    plans = [make_controller(model, make_spec(), replace(settings, backend=backend),
+                             model.algebraic.copy()).solve(lin, x, u, reference, sinks)
+             for backend in ("condensed", "direct_clarabel")]
+    assert all(p.success for p in plans)
+    assert plans[0].objective == pytest.approx(plans[1].objective, rel=1e-6, abs=1e-8)
     scale = np.maximum(model.input_upper - model.input_lower, 1e-9)
-    assert np.max(np.abs(plan.inputs - direct.inputs) / scale) < 5e-3  # flat optimum
+    assert np.max(np.abs(plans[0].inputs - plans[1].inputs) / scale) < 1e-5
+    assert np.max(np.abs(plans[0].inputs - u) / scale) > 1e-2  # the plans do move
 
 
 def test_parameter_updates_do_not_recompile():
@@ -53,10 +62,10 @@ def test_parameter_updates_do_not_recompile():
     model, x, u, xs, lin, mpc = _setup(battery_bus.build_system, battery_bus.control_spec(),
                                        settings)
     sinks = np.tile(xs, (settings.horizon, 1))
-    mpc.solve(lin, x, u, np.zeros(5), sinks, 1.0)
+    mpc.solve(lin, x, u, np.zeros(5), sinks)
     cache = mpc.problem._cache.param_prog
     for ref in (10.0, 100.0):
-        plan = mpc.solve(lin, x, u, np.full(5, ref), sinks, 5.0)
+        plan = mpc.solve(lin, x, u, np.full(5, ref), sinks)
         assert plan.success
     assert mpc.problem._cache.param_prog is cache  # same compiled parametric program
     assert mpc.compile_count == 1
@@ -72,8 +81,7 @@ def test_one_step_prediction_matches_nonlinear_plant():
     x = warm.x
     lin = linearize(model, x, u, xs)
     speed = model.state_names.index("fan.speed")
-    plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), np.tile(xs, (settings.horizon, 1)),
-                     1.0)
+    plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), np.tile(xs, (settings.horizon, 1)))
     assert plan.success
     assert np.max(np.abs(plan.inputs[0] - u)) > 0  # the plan does move the input
     result = Plant(model).hold(0.0, settings.dt_s, x, plan.inputs[0])
@@ -124,7 +132,7 @@ def test_solver_error_is_a_failed_plan_not_an_exception(monkeypatch):
         raise cp.error.SolverError("forced failure")
 
     monkeypatch.setattr(mpc.problem, "solve", broken)
-    plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (settings.horizon, 1)), 1.0)
+    plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (settings.horizon, 1)))
     assert not plan.success and "forced failure" in plan.status
 
 
@@ -173,7 +181,7 @@ def test_retry_settings_never_reach_the_next_call():
 
     mpc.problem.solve = recording_solve
     for ref in (10.0, 20.0):
-        plan = mpc.solve(lin, x, u, np.full(5, ref), sinks, 1.0)
+        plan = mpc.solve(lin, x, u, np.full(5, ref), sinks)
         assert plan.success
     assert mpc.retries == 2  # each call failed its first attempt and was rescued
     # attempts: call 1 (base, retry), call 2 (base, retry): every base attempt ran with

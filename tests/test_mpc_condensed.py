@@ -1,10 +1,11 @@
-"""The condensed exact-hold MPC against references: its sparse form, cvxpy's own path and
-an independent matrix exponential.
+"""The condensed exact-hold MPC against references: its sparse form, the direct-Clarabel
+oracle (built from the declared problem data only), cvxpy's own path and an independent
+matrix exponential.
 
 Instances: six MPC calls captured from a closed loop of the HEV base design over the first
 300 s of UDDS (``tests/data/hev_mpc_instances.npz``: the linearization point, the reference,
-the sinks, phi_3, and the prediction model's algebraic set); the linearization is recomputed
-from them.
+the sinks, phi_3 (the same in every call), and the prediction model's algebraic set); the
+linearization is recomputed from them.
 """
 
 from pathlib import Path
@@ -15,7 +16,8 @@ import pytest
 import scipy.linalg as sla
 
 from ccdmpc.linearization import linearize
-from ccdmpc.mpc import MPCSettings, make_mpc
+from ccdmpc.mpc import MPCSettings, make_controller
+from ccdmpc.mpc.direct_qp import DirectClarabelMPC
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.hold_maps import eliminate_algebraic, hold_maps
 from ccdmpc.mpc.sparse_hold import solve_sparse_hold
@@ -32,16 +34,17 @@ TIGHT = {"max_iter": 400, "tol_gap_abs": 1e-13, "tol_gap_rel": 1e-14, "tol_feas"
 @pytest.fixture(scope="module")
 def hev():
     model, spec = problem_model("hev", BASE_DESIGN)
-    mpc = make_mpc(model, spec, MPCSettings(), DATA["prediction_algebraic"])
+    assert np.all(DATA["weight"] == DATA["weight"][0])
+    settings = MPCSettings(tracking_weight=float(DATA["weight"][0]))
+    mpc = make_controller(model, spec, settings, DATA["prediction_algebraic"])
     assert isinstance(mpc, ExactHoldMPC)
     return model, spec, mpc
 
 
 def instance(model, k):
-    """``(lin, x_now, u_last, reference, sinks, phi_3)`` of captured call ``k``."""
+    """``(lin, x_now, u_last, reference, sinks)`` of captured call ``k``."""
     lin = linearize(model, DATA["x"][k], DATA["u"][k], DATA["xs"][k])
-    return lin, DATA["x"][k], DATA["u"][k], DATA["reference"][k], DATA["sinks"][k], \
-        float(DATA["weight"][k])
+    return lin, DATA["x"][k], DATA["u"][k], DATA["reference"][k], DATA["sinks"][k]
 
 
 def maps_of(mpc, lin, sinks, method="exact"):
@@ -49,35 +52,60 @@ def maps_of(mpc, lin, sinks, method="exact"):
     return hold_maps(lin, mpc.dyn, mpc.alg, mpc.settings.dt_s, r, method)
 
 
+def tight_plan(mpc, lin, x, u, ref, sinks):
+    """The condensed plan with tight solver settings."""
+    original = mpc.solver_attempts
+    mpc.solver_attempts = lambda: [{**TIGHT, "iterative_refinement_enable": True}]
+    try:
+        return mpc.solve(lin, x, u, ref, sinks)
+    finally:
+        mpc.solver_attempts = original
+
+
+def assert_same_optimum(mpc, plan, other, rel_objective, input_error, state_error=1e-4):
+    """Same objective, same applied inputs, same predicted dynamic states (relative to
+    1 + |x|: the fast currents follow input differences at the solver's tolerance)."""
+    assert plan.success and other.success
+    assert plan.objective == pytest.approx(other.objective, rel=rel_objective)
+    applied = mpc.settings.inputs_applied
+    error = np.abs(plan.inputs[:applied] - other.inputs[:applied]) / mpc.input_range
+    assert error.max() <= input_error
+    # the plan's predicted dynamic states are the other's (same inputs)
+    scale = 1.0 + np.abs(other.states[:applied + 1, mpc.dyn])
+    assert np.all(np.abs(plan.states[:applied + 1, mpc.dyn]
+                         - other.states[:applied + 1, mpc.dyn]) <= state_error * scale)
+
+
 @pytest.mark.parametrize("k", CALLS)
 def test_condensed_optimum_equals_the_sparse_form_of_the_same_discretization(hev, k):
     model, spec, mpc = hev
-    tight = [{**TIGHT, "iterative_refinement_enable": True}]
-    lin, x, u, ref, sinks, w = instance(model, k)
-    original = mpc.solver_attempts
-    mpc.solver_attempts = lambda: tight
-    try:
-        plan = mpc.solve(lin, x, u, ref, sinks, w)
-    finally:
-        mpc.solver_attempts = original
-    sparse = solve_sparse_hold(mpc, maps_of(mpc, lin, sinks), lin, x, u, ref, w, TIGHT)
-    assert plan.success and sparse.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-    assert plan.objective == pytest.approx(sparse.objective, rel=1e-8)
+    lin, x, u, ref, sinks = instance(model, k)
+    plan = tight_plan(mpc, lin, x, u, ref, sinks)
+    sparse = solve_sparse_hold(mpc, maps_of(mpc, lin, sinks), lin, x, u, ref, TIGHT)
+    assert_same_optimum(mpc, plan, sparse, 1e-8, 1e-6)
+
+
+@pytest.mark.parametrize("k", CALLS)
+def test_condensed_optimum_equals_the_direct_clarabel_oracle(hev, k):
+    """The oracle shares only the declared data: its own elimination, ``expm``, band,
+    ties, bounds (with ``S >= 0``), input terms and energy price."""
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks = instance(model, k)
+    oracle = DirectClarabelMPC(model, spec, mpc.settings, DATA["prediction_algebraic"])
+    direct = oracle.solve(lin, x, u, ref, sinks)
+    plan = tight_plan(mpc, lin, x, u, ref, sinks)
+    assert_same_optimum(mpc, plan, direct, 1e-8, 1e-5, 1e-3)
     applied = mpc.settings.inputs_applied
-    error = np.abs(plan.inputs[:applied] - sparse.inputs[:applied]) / mpc.input_range
-    assert error.max() <= 1e-6
-    # the plan's predicted dynamic states are the sparse form's states (same inputs)
-    scale = 1.0 + np.abs(sparse.dynamic_states[:applied + 1])
-    assert np.all(np.abs(plan.states[:applied + 1, mpc.dyn]
-                         - sparse.dynamic_states[:applied + 1]) <= 1e-4 * scale)
+    np.testing.assert_allclose(direct.hold_means[:applied], plan.hold_means[:applied],
+                               rtol=1e-3, atol=1e-3)
 
 
 @pytest.mark.parametrize("k", [0, 3])
 def test_lean_data_are_cvxpys_problem_data(hev, k):
     """The lean path's Clarabel data are exactly what cvxpy's own chain produces."""
     model, spec, mpc = hev
-    lin, x, u, ref, sinks, w = instance(model, k)
-    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref, w)
+    lin, x, u, ref, sinks = instance(model, k)
+    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     for p, v in values.items():
         p.value = v
     data, _, inverse = mpc.problem.get_problem_data(cp.CLARABEL)
@@ -99,8 +127,8 @@ def sp_triu(P):
 
 def test_lean_solve_is_cvxpys_solve(hev):
     model, spec, mpc = hev
-    lin, x, u, ref, sinks, w = instance(model, 2)
-    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref, w)
+    lin, x, u, ref, sinks = instance(model, 2)
+    values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     options = {**TIGHT, "iterative_refinement_enable": True}
     lean = mpc.lean.solve(values, [mpc.u_var], options)
     for p, v in values.items():
@@ -116,7 +144,7 @@ def test_lean_solve_is_cvxpys_solve(hev):
 def test_hold_maps_are_van_loans_exponential(hev, k):
     """Step and step mean equal one ``expm`` of ``[[Z, I], [0, 0]]`` (Van Loan)."""
     model, spec, mpc = hev
-    lin, x, u, ref, sinks, w = instance(model, k)
+    lin, x, u, ref, sinks = instance(model, k)
     r = lin.V @ sinks[0] + lin.W
     F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, mpc.dyn, mpc.alg)
     n, q = F.shape[0], F.shape[0] + H.shape[1]
@@ -133,7 +161,7 @@ def test_hold_maps_are_van_loans_exponential(hev, k):
 
 def test_a_failed_first_attempt_is_retried_and_counted_and_never_leaks(hev):
     model, spec, mpc = hev
-    lin, x, u, ref, sinks, w = instance(model, 3)
+    lin, x, u, ref, sinks = instance(model, 3)
     original = mpc.solver_attempts
     first = {**original()[0], "max_iter": 1}
     mpc.solver_attempts = lambda: [first, *original()[1:]]
@@ -149,7 +177,7 @@ def test_a_failed_first_attempt_is_retried_and_counted_and_never_leaks(hev):
     mpc.lean.solve = recording
     try:
         for _ in range(2):
-            assert mpc.solve(lin, x, u, ref, sinks, w).success
+            assert mpc.solve(lin, x, u, ref, sinks).success
     finally:
         mpc.solver_attempts = original
         del mpc.lean.solve
@@ -161,7 +189,7 @@ def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
     import ccdmpc.mpc.lean as lean_module
 
     model, spec, mpc = hev
-    lin, x, u, ref, sinks, w = instance(model, 0)
+    lin, x, u, ref, sinks = instance(model, 0)
 
     class Broken:
         def __init__(self, *args, **kwargs):
@@ -175,7 +203,7 @@ def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
 
     monkeypatch.setattr(mpc.lean, "solver", Broken())
     monkeypatch.setattr(lean_module.clarabel, "DefaultSolver", Broken)
-    plan = mpc.solve(lin, x, u, ref, sinks, w)
+    plan = mpc.solve(lin, x, u, ref, sinks)
     assert not plan.success and "forced failure" in plan.status
     monkeypatch.undo()
-    assert mpc.solve(lin, x, u, ref, sinks, w).success  # the solver is rebuilt
+    assert mpc.solve(lin, x, u, ref, sinks).success  # the solver is rebuilt

@@ -12,7 +12,7 @@ import pytest
 from ccdmpc.linearization import linearize
 from ccdmpc.model import build_model
 from ccdmpc.model.plant import Plant
-from ccdmpc.mpc import MPCSettings, choose_model_reduction, make_mpc
+from ccdmpc.mpc import MPCSettings, choose_model_reduction, make_controller
 from ccdmpc.mpc.spec import PriceFeedback
 from ccdmpc.study.evaluate import problem_model
 from ccdmpc_problems.toys import battery_bus
@@ -62,19 +62,19 @@ def _toy(settings, spec=None):
         alg = choose_model_reduction(lin, settings.dt_s, model.algebraic)
     else:
         alg = model.algebraic.copy()
-    return model, x, u, xs, lin, make_mpc(model, spec, settings, alg)
+    return model, x, u, xs, lin, make_controller(model, spec, settings, alg)
 
 
 def test_backward_euler_keeps_every_state_and_predicts_one_step():
     settings = MPCSettings(dt_s=0.5, epsilon=0.02, discretization="backward_euler",
-                           band="additive")
+                           band="additive", tracking_weight=1.0)
     assert settings.reduction_method == "none"
     model, x, u, xs, lin, mpc = _toy(settings)
     assert mpc.problem.is_dpp()
     assert mpc.dyn.size == model.dynamic_index.size  # nothing reduced
     speed = model.state_names.index("fan.speed")
     sinks = np.tile(xs, (settings.horizon, 1))
-    plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), sinks, 1.0)
+    plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), sinks)
     assert plan.success
     assert np.allclose(plan.states[0], x)  # stage 0 is the measured state
     result = Plant(model).hold(0.0, settings.dt_s, x, plan.inputs[0])
@@ -105,12 +105,13 @@ def test_pricing_battery_power_makes_the_plan_draw_less():
     base = battery_bus.control_spec()
     spec = replace(base, energy_prices={"battery.e2": 1.0})
     # a small input-change weight, so that the price (not the move penalty) sets the plan
-    settings = MPCSettings(dt_s=0.5, discretization="backward_euler", input_change_weight=1e-2)
+    settings = MPCSettings(dt_s=0.5, discretization="backward_euler", input_change_weight=1e-2,
+                           tracking_weight=1.0)
     drawn = {}
     for scale in (0.0, 1e-2):
         model, x, u, xs, lin, mpc = _toy(replace(settings, energy_price_scale=scale), spec)
         speed = model.state_names.index("fan.speed")
-        plan = mpc.solve(lin, x, u, np.full(5, 1.5 * x[speed]), np.tile(xs, (4, 1)), 1.0)
+        plan = mpc.solve(lin, x, u, np.full(5, 1.5 * x[speed]), np.tile(xs, (4, 1)))
         assert plan.success
         current = model.state_names.index("battery.current")
         drawn[scale] = plan.states[1:, current].sum()
@@ -121,7 +122,7 @@ def test_pricing_battery_power_makes_the_plan_draw_less():
 def test_exact_hold_predicts_the_held_step_and_its_mean():
     """Inputs held (band 0): the exact ZOH step and its Simpson mean match the plant."""
     settings = MPCSettings(dt_s=0.5, epsilon=0.0, discretization="exact_hold",
-                           reduction="none")
+                           reduction="none", tracking_weight=1.0)
     from ccdmpc.mpc.exact_hold import ExactHoldMPC
 
     model = build_model(battery_bus.build_system())
@@ -133,7 +134,7 @@ def test_exact_hold_predicts_the_held_step_and_its_mean():
     lin = linearize(model, x, u, xs)
     mpc = ExactHoldMPC(model, spec, settings, model.algebraic.copy())
     assert mpc.problem.is_dpp() and mpc.compile_count == 1
-    plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (4, 1)), 1.0)
+    plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (4, 1)))
     assert plan.success
     assert np.allclose(plan.inputs, u)  # band 0: the inputs are held
     grid = np.linspace(0.0, 0.5, 501)[1:]

@@ -25,7 +25,7 @@ from ccdmpc.linearization.linearize import linearize
 from ccdmpc.model.energy import EnergyAccounting
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.plant import Plant, PlantSettings
-from ccdmpc.mpc.controllers import make_mpc
+from ccdmpc.mpc.backends import make_controller
 from ccdmpc.mpc.reduction import choose_model_reduction, choose_time_scale_reduction
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
@@ -170,7 +170,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
         else:
             pred_alg = model.algebraic.copy()
         timings["reduction_s"] += time.perf_counter() - t_red
-        mpc = make_mpc(model, spec, mpc_settings, pred_alg)
+        mpc = make_controller(model, spec, mpc_settings, pred_alg)
         counters["mpc_compiles"] += mpc.compile_count
     except (AlgebraicSolveError, RuntimeError, np.linalg.LinAlgError) as exc:
         return ClosedLoopResult.failure(f"setup: {exc}", time.perf_counter() - wall0)
@@ -198,8 +198,7 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
         timings["linearize_s"] += time.perf_counter() - t_lin
         sinks = np.array([model.sink_values(s) for s in stage_times[:N]])
         t_mpc = time.perf_counter()
-        plan = mpc.solve(lin, x, u, cycle.speed(stage_times) * scale, sinks,
-                         mpc_settings.tracking_weight)
+        plan = mpc.solve(lin, x, u, cycle.speed(stage_times) * scale, sinks)
         timings["mpc_wall_s"] += time.perf_counter() - t_mpc
         timings["mpc_setup_s"] += plan.setup_s
         timings["mpc_solve_s"] += plan.solve_s

@@ -1,7 +1,7 @@
 """Centralized MPC of Eqs. (10)-(12): one DPP-parameterized cvxpy problem per structure."""
 
 from ccdmpc.model.energy import EnergyAccounting
-from ccdmpc.mpc.controllers import make_mpc
+from ccdmpc.mpc.backends import make_controller, register_backend
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 from ccdmpc.mpc.reduction import choose_model_reduction
@@ -28,5 +28,6 @@ __all__ = [
     "StateBound",
     "TrackedState",
     "choose_model_reduction",
-    "make_mpc",
+    "make_controller",
+    "register_backend",
 ]

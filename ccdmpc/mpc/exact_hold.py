@@ -77,10 +77,16 @@ class ExactHoldMPC(CentralizedMPC):
                          for options in (base, *rest)]
 
     def _build(self, n: int, m: int, N: int) -> None:
-        spec, names = self.spec, list(self.model.state_names)
         if self.settings.solver != "CLARABEL":
             raise ValueError("the exact_hold MPC solves with Clarabel (its lean path), not "
                              f"{self.settings.solver!r}")
+        self._declare_prediction(m, N)
+        self._declare_qp(m, N)
+
+    def _declare_prediction(self, m: int, N: int) -> None:
+        """What every exact-hold form shares: the checks, the output layout, the energy
+        prices and the algebraic eliminator."""
+        spec, names = self.spec, list(self.model.state_names)
         self.implicit = True
         pos = {int(i): k for k, i in enumerate(self.dyn)}
         for label, index in [("tracked", self.track)] + \
@@ -104,6 +110,17 @@ class ExactHoldMPC(CentralizedMPC):
         self.n_out = nq + nb
         self.reg_scale = np.sqrt([r.weight for r in spec.regulated])
         self.reg_ref = np.array([r.reference for r in spec.regulated], float)
+        self.price = np.zeros(self.model.n_edges)
+        for label, price in spec.energy_prices.items():
+            self.price[self.model.edge_names.index(label)] = price
+        self.priced = self.settings.energy_price_scale > 0 and bool(np.any(self.price != 0))
+        self.eliminator = Eliminator(self.pattern, self.dyn, self.alg, m)
+        self.last_timing: dict = {}
+
+    def _declare_qp(self, m: int, N: int) -> None:
+        """The condensed QP (module docstring), declared once, and its lean solver."""
+        spec = self.spec
+        nb, nq = len(spec.bounds), 1 + self.regulated.size
         nf, n_out = self.free_inputs.size, self.n_out
         u = cp.Variable(m * N, name="u")  # stage-major: u_0, u_1, ...
         y = cp.Variable(n_out * N, name="outputs")  # stage-major: y_0, y_1, ...
@@ -143,10 +160,6 @@ class ExactHoldMPC(CentralizedMPC):
         self.input_quadratic = input_quadratic(self, m, N)
         if np.any(self.input_quadratic[0]):
             objective = objective + cp.quad_form(u, self.input_quadratic[0])
-        self.price = np.zeros(self.model.n_edges)
-        for label, price in spec.energy_prices.items():
-            self.price[self.model.edge_names.index(label)] = price
-        self.priced = self.settings.energy_price_scale > 0 and bool(np.any(self.price != 0))
         # every linear and constant term: energy price, the input terms' u_last parts
         self.p_lin = cp.Parameter(m * N, name="linear_cost")
         self.p_const = cp.Parameter(name="constant_cost")
@@ -156,15 +169,13 @@ class ExactHoldMPC(CentralizedMPC):
             raise RuntimeError("exact_hold MPC problem is not DPP")
         self.compile_count = 1
         self.lean = LeanClarabel(self.problem, self.solver_attempts()[0])
-        self.eliminator = Eliminator(self.pattern, self.dyn, self.alg, m)
-        self.last_timing: dict = {}
 
     def parameter_values(self, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
-                         u_last: np.ndarray, reference: np.ndarray, tracking_weight: float) -> dict:
+                         u_last: np.ndarray, reference: np.ndarray) -> dict:
         """Every parameter's value for one call's maps."""
         M, Nm, _ = maps.alg_map
         N, dt = self.settings.horizon, self.settings.dt_s
-        scale = np.concatenate([[np.sqrt(tracking_weight)], self.reg_scale,
+        scale = np.concatenate([[np.sqrt(self.settings.tracking_weight)], self.reg_scale,
                                 np.ones(len(self.spec.bounds))])
         ref = np.zeros((N, self.n_out))
         ref[:, 0] = np.asarray(reference, float)[1:N + 1]
@@ -205,7 +216,7 @@ class ExactHoldMPC(CentralizedMPC):
         return values
 
     def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
-              reference: np.ndarray, sinks: np.ndarray, tracking_weight: float) -> MPCPlan:
+              reference: np.ndarray, sinks: np.ndarray) -> MPCPlan:
         """One call (same contract as :meth:`CentralizedMPC.solve`); the plan also carries
         each step's mean state (``hold_means``)."""
         t_call = time.perf_counter()
@@ -222,8 +233,7 @@ class ExactHoldMPC(CentralizedMPC):
             maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method,
                              self.eliminator)
             t1 = time.perf_counter()
-            values = self.parameter_values(maps, lin, x_now, u_last, reference,
-                                           tracking_weight)
+            values = self.parameter_values(maps, lin, x_now, u_last, reference)
             timing["maps"] += t1 - t0
             timing["gradient"] += self._gradient_s
             timing["condense"] += self._condense_s

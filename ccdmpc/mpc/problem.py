@@ -78,7 +78,7 @@ class CentralizedMPC:
         spec.validate(model)
         if settings.discretization == "exact_hold" and type(self) is CentralizedMPC:
             raise ValueError("discretization 'exact_hold' is the condensed ExactHoldMPC "
-                             "(ccdmpc.mpc.controllers.make_mpc); CentralizedMPC is the "
+                             "(ccdmpc.mpc.backends.make_controller); CentralizedMPC is the "
                              "sparse Eq. (11) form (forward or backward Euler)")
         self.model, self.spec, self.settings = model, spec, settings
         n, m, N = model.n_states, model.n_inputs, settings.horizon
@@ -270,12 +270,12 @@ class CentralizedMPC:
         r[self.alg] = 1.0 / np.maximum(absmax[self.alg], 1e-300)
         return r
 
-    def _set_call_parameters(self, reference, tracking_weight, u_last) -> None:
-        """The parameters every formulation sets alike: reference, phi_3, last input and
-        the input bounds of Eq. (11)."""
+    def _set_call_parameters(self, reference, u_last) -> None:
+        """The parameters every formulation sets alike: reference, phi_3 (the settings'
+        ``tracking_weight``), last input and the input bounds of Eq. (11)."""
         N = self.settings.horizon
         self.p_ref.value = np.asarray(reference, float)
-        self.p_weight.value = float(tracking_weight)
+        self.p_weight.value = float(self.settings.tracking_weight)
         u_last = np.asarray(u_last, float)
         self.p_ulast.value = u_last
         lo, hi = self.input_bounds(u_last)
@@ -300,8 +300,8 @@ class CentralizedMPC:
         return lower, upper
 
     def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
-              reference: np.ndarray, sinks: np.ndarray, tracking_weight: float) -> MPCPlan:
-        """Solve one MPC call.
+              reference: np.ndarray, sinks: np.ndarray) -> MPCPlan:
+        """Solve one MPC call (phi_3 is the settings' ``tracking_weight``).
 
         Parameters
         ----------
@@ -315,8 +315,6 @@ class CentralizedMPC:
             Tracked-state reference at the predicted times.
         sinks : ndarray, shape (horizon, n_s)
             External states at the stage times.
-        tracking_weight : float
-            ``phi_3``.
         """
         t0 = time.perf_counter()
         N = self.settings.horizon
@@ -332,7 +330,7 @@ class CentralizedMPC:
         self.p_D.value = r[:, None] * offsets
         self.p_x0.value = np.asarray(x_now, float) if self.implicit else \
             np.asarray(x_now, float)[self.dyn]
-        self._set_call_parameters(reference, tracking_weight, u_last)
+        self._set_call_parameters(reference, u_last)
         if self.p_gx is not None:
             g_x, g_u, _ = self.model.edge_flow_gradient(lin.x, lin.u, lin.xs,
                                                         self.prices_now(x_now))

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ccdmpc.mpc.backends import ALL_DISCRETIZATIONS, DEFAULT_BACKEND, check_backend
+
 BAND_MODES = ("additive", "multiplicative", "relative")
 REDUCTIONS = ("auto", "eigen", "time_scale", "none")
-DISCRETIZATIONS = ("forward_euler", "backward_euler", "exact_hold")
+DISCRETIZATIONS = ALL_DISCRETIZATIONS
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,10 @@ class MPCSettings:
         backward Euler keeps every state dynamic at any dt. ``"exact_hold"`` is the exact
         zero-order-hold step of the linearized model (:mod:`ccdmpc.mpc.exact_hold`): every
         mode kept, undamped by the discretization.
+    backend : str
+        How the QP is posed and solved (:mod:`ccdmpc.mpc.backends`): ``"condensed"``,
+        ``"sparse"``, ``"direct_clarabel"`` or a registered one; ``"auto"`` (default) is
+        ``"condensed"`` for the exact hold and ``"sparse"`` for forward and backward Euler.
     """
 
     dt_s: float = 1.0
@@ -86,6 +92,14 @@ class MPCSettings:
     reduction: str = "auto"
     fastest_mode_s: float = 0.05
     discretization: str = "exact_hold"
+    backend: str = "auto"
+
+    @property
+    def backend_name(self) -> str:
+        """``backend`` with ``"auto"`` resolved for the discretization."""
+        if self.backend != "auto":
+            return self.backend
+        return DEFAULT_BACKEND[self.discretization]
 
     @property
     def reduction_method(self) -> str:
@@ -117,6 +131,7 @@ class MPCSettings:
                              f"{self.discretization!r}")
         if self.reduction not in REDUCTIONS:
             raise ValueError(f"reduction must be one of {REDUCTIONS}, got {self.reduction!r}")
+        check_backend(self.backend_name, self.discretization)
         if not 0.0 < self.band_floor <= 1.0:
             raise ValueError(f"band_floor must be in (0, 1], got {self.band_floor}")
         if not self.input_change_weight >= 0:

@@ -1,4 +1,5 @@
-"""The exact-hold MPC's QP in sparse form: the reference its condensed form is tested against.
+"""The exact-hold MPC's QP in sparse form (backend ``"sparse"``), and the reference its
+condensed form is tested against.
 
 The same discretization (one call's :class:`ccdmpc.mpc.hold_maps.HoldMaps`), the same cost
 and constraints as :class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`, written literally: the
@@ -6,35 +7,64 @@ dynamic states of every stage are variables tied by ``x_{j+1} = Phi x_j + Gamma 
 the tied inputs by ``u_j[tied] = offset + slope x_j[tie]``, the slacks are nonnegative, and
 every cost term (tracking, regulation, soft bounds, input change and effort, energy price
 over the step's mean state) is written on the states and inputs it names. Built from
-numbers for one instance (no parameters) and solved by cvxpy's ordinary path.
+numbers for each call (no parameters) and solved by cvxpy's ordinary path: slower than the
+condensed form, and simple.
 """
 
 from __future__ import annotations
 
+import time
 import warnings
-from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
 
 from ccdmpc.linearization.linearize import LinearModel
-from ccdmpc.mpc.hold_maps import HoldMaps
+from ccdmpc.mpc.exact_hold import METHODS, ExactHoldMPC
+from ccdmpc.mpc.hold_maps import HoldMaps, hold_maps
+from ccdmpc.mpc.problem import SUCCESS_STATUSES, CentralizedMPC, MPCPlan
 
 
-@dataclass(frozen=True)
-class SparseSolution:
-    """Status, objective (every constant included), inputs ``(N, m)`` and dynamic states
-    ``(N + 1, n_d)`` of the sparse form."""
+def sparse_backend(model, spec, settings, prediction_algebraic):
+    """Backend ``"sparse"``: :class:`SparseHoldMPC` for the exact hold,
+    :class:`CentralizedMPC` (Eq. 11's sparse form) for forward and backward Euler."""
+    if settings.discretization == "exact_hold":
+        return SparseHoldMPC(model, spec, settings, prediction_algebraic)
+    return CentralizedMPC(model, spec, settings, prediction_algebraic)
 
-    status: str
-    objective: float
-    inputs: np.ndarray
-    dynamic_states: np.ndarray
+
+class SparseHoldMPC(ExactHoldMPC):
+    """:class:`ExactHoldMPC`'s QP in sparse form, declared and solved by cvxpy each call
+    (``compile_count`` counts the declarations)."""
+
+    def _build(self, n: int, m: int, N: int) -> None:
+        self._declare_prediction(m, N)
+        self.compile_count = 0
+
+    def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
+              reference: np.ndarray, sinks: np.ndarray) -> MPCPlan:
+        """One call (same contract as :meth:`ExactHoldMPC.solve`): each hold-map method
+        in turn, each with the solver's option sets in turn."""
+        t0 = time.perf_counter()
+        x_now, u_last = np.asarray(x_now, float), np.asarray(u_last, float)
+        r = lin.V @ np.asarray(sinks, float)[0] + lin.W
+        plan, attempts = None, self.solver_attempts()
+        for k, method in enumerate(METHODS):
+            maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method,
+                             self.eliminator)
+            for a, options in enumerate(attempts):
+                plan = solve_sparse_hold(self, maps, lin, x_now, u_last, reference, options,
+                                         setup_s=time.perf_counter() - t0)
+                self.compile_count += 1
+                if plan.success:
+                    self.retries += int(k > 0 or a > 0)
+                    return plan
+        return plan
 
 
 def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
-                      u_last: np.ndarray, reference: np.ndarray, tracking_weight: float,
-                      options: dict | None = None) -> SparseSolution:
+                      u_last: np.ndarray, reference: np.ndarray, options: dict | None = None,
+                      setup_s: float = 0.0) -> MPCPlan:
     """Solve the sparse form of ``mpc``'s QP (an :class:`ExactHoldMPC`) for one call.
 
     Parameters
@@ -43,10 +73,18 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
         Supplies the model, spec, settings and the dynamic/algebraic split.
     maps : HoldMaps
         The call's maps (the same ones the condensed form uses).
-    lin, x_now, u_last, reference, tracking_weight
-        As for :meth:`ExactHoldMPC.solve`.
+    lin, x_now, u_last, reference
+        As for :meth:`ExactHoldMPC.solve` (phi_3 is ``mpc.settings.tracking_weight``).
     options : dict, optional
         Clarabel settings (e.g. tight tolerances).
+    setup_s : float
+        Setup time to report in the plan, s.
+
+    Returns
+    -------
+    MPCPlan
+        Its objective includes every constant; its states and step means are the
+        prediction of its inputs.
     """
     spec, settings, model = mpc.spec, mpc.settings, mpc.model
     N, m, n_d = settings.horizon, model.n_inputs, mpc.dyn.size
@@ -69,7 +107,7 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
     if f.size:
         cons += [U[f, :] >= np.tile(lo[f][:, None], (1, N)),
                  U[f, :] <= np.tile(hi[f][:, None], (1, N))]
-    cost = cost + tracking_weight * cp.sum_squares(
+    cost = cost + settings.tracking_weight * cp.sum_squares(
         X[pos[mpc.track], 1:] - np.asarray(reference, float)[1:N + 1])
     for reg in spec.regulated:
         i = model.state_names.index(reg.state)
@@ -103,10 +141,20 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
             xa = M @ xbar + Nm @ U[:, j] + c  # the algebraic states' step mean
             cost = cost + scale * (g_x[mpc.dyn] @ xbar + g_x[mpc.alg] @ xa + g_u @ U[:, j])
     problem = cp.Problem(cp.Minimize(cost), cons)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status tells
-        problem.solve(solver=cp.CLARABEL, **(options or {}))
-    ok = problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-    return SparseSolution(str(problem.status), float(problem.value) if ok else float("nan"),
-                          np.array(U.value).T if ok else np.full((N, m), np.nan),
-                          np.array(X.value).T if ok else np.full((N + 1, n_d), np.nan))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status tells
+            problem.solve(solver=cp.CLARABEL, **(options or {}))
+        status = problem.status
+    except cp.error.SolverError as exc:
+        status = f"solver error: {exc}"
+    stats = problem.solver_stats
+    solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
+    if status not in SUCCESS_STATUSES or U.value is None:
+        return MPCPlan(False, str(status), np.full((N, m), np.nan),
+                       np.full((N + 1, model.n_states), np.nan), float("nan"), solve_s,
+                       setup_s)
+    inputs = np.array(U.value).T
+    states, means = mpc.predicted(maps, np.asarray(x_now, float), inputs)
+    return MPCPlan(True, str(status), inputs, states, float(problem.value), solve_s, setup_s,
+                   hold_means=means)
