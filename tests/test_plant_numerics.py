@@ -153,7 +153,7 @@ def test_compiled_residual_pass_matches_numpy_oracle_and_vectorized_path(operati
 def test_lapack_bdf_takes_the_same_steps_as_scipy_bdf(operating_point):
     from scipy.integrate import solve_ivp
 
-    from ccdmpc.model.plant import LapackBDF
+    from ccdmpc.model.bdf import LapackBDF
 
     model, x, u, xs = operating_point
     u = u.copy()

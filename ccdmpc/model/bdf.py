@@ -351,3 +351,24 @@ def integrate(solver: CompiledBDF, sample_times: np.ndarray | None):
     if samples is not None and k < sample_times.size:
         samples[k:] = states[-1]
     return True, "ok", np.array(times), np.array(states).reshape(len(times), solver.n), samples
+
+
+class BDFIntegrator:
+    """The plant's default integrator (``PlantSettings.method = "bdf"``): :class:`CompiledBDF`
+    over one hold, driven by :func:`integrate` (interface: :mod:`ccdmpc.model.integrators`)."""
+
+    def __init__(self, rhs, jac, t0: float, y0: np.ndarray, t1: float, settings) -> None:
+        self.solver = CompiledBDF(rhs, t0, y0, t1, rhs=rhs, jac=jac, rtol=settings.rtol,
+                                  atol=settings.atol, max_step=settings.max_step_s)
+
+    @property
+    def nfev(self) -> int:
+        return self.solver.nfev
+
+    @property
+    def njev(self) -> int:
+        return self.solver.njev
+
+    def run(self, sample_times: np.ndarray | None):
+        """``(ok, message, step_times, step_states, samples)`` (see :func:`integrate`)."""
+        return integrate(self.solver, sample_times)

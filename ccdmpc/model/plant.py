@@ -1,4 +1,5 @@
-"""The nonlinear plant: dynamic states integrated with ``solve_ivp(method="BDF")``.
+"""The nonlinear plant: dynamic states integrated by the integrator ``PlantSettings.method``
+names (:mod:`ccdmpc.model.integrators`; default scipy's BDF, compiled).
 
 Inputs are held constant over each call of :meth:`Plant.hold` (zero-order hold, as an MPC
 applies them); the algebraic states are solved inside every right-hand-side evaluation.
@@ -10,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ccdmpc.model.bdf import CompiledBDF, LapackBDF, integrate  # noqa: F401 (re-exported)
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.hold_functions import HoldFunctions
+from ccdmpc.model.integrators import check_integrator, integrator_class
 from ccdmpc.model.quasi_steady import choose_quasi_steady
 
 
@@ -23,24 +24,29 @@ class PlantSettings:
     Attributes
     ----------
     rtol : float
-        Relative tolerance of BDF.
+        Relative tolerance of the integrator.
     atol : float
-        Absolute tolerance of BDF (in each state's own unit).
+        Absolute tolerance of the integrator (in each state's own unit).
     max_step_s : float
-        Largest step, s (``inf`` lets BDF choose).
+        Largest step, s (``inf`` lets the integrator choose).
     quasi_steady_below_s : float or None
         Make quasi-steady (zero capacitance) the states that carry modes faster than this
         time constant, s, at the initial operating point, where doing so leaves every
         slower eigenvalue within 1 % (:mod:`ccdmpc.model.quasi_steady`). ``None`` keeps the
         full model (the paper's plant).
+    method : str
+        The integrator (:mod:`ccdmpc.model.integrators`): ``"bdf"`` (default, scipy's BDF
+        with compiled steps) or a registered one.
     """
 
     rtol: float = 1e-5
     atol: float = 1e-5
     max_step_s: float = float("inf")
     quasi_steady_below_s: float | None = None
+    method: str = "bdf"
 
     def __post_init__(self) -> None:
+        check_integrator(self.method)
         if not (self.rtol > 0 and self.atol > 0 and self.max_step_s > 0):
             raise ValueError("rtol, atol and max_step_s must be > 0")
         if self.quasi_steady_below_s is not None and not self.quasi_steady_below_s > 0:
@@ -122,10 +128,9 @@ class Plant:
             sample_times = np.asarray(sample_times, float)
         solver = None
         try:
-            solver = CompiledBDF(rhs, t0, np.asarray(x, float)[dyn], t1, rhs=rhs, jac=jac,
-                                 rtol=self.settings.rtol, atol=self.settings.atol,
-                                 max_step=self.settings.max_step_s)
-            ok, message, step_times, step_states, samples = integrate(solver, sample_times)
+            solver = integrator_class(self.settings.method)(
+                rhs, jac, t0, np.asarray(x, float)[dyn], t1, self.settings)
+            ok, message, step_times, step_states, samples = solver.run(sample_times)
         except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:
             n_rhs, n_jac = (0, 0) if solver is None else (solver.nfev, solver.njev)
             return HoldResult(False, np.asarray(x, float), f"{type(exc).__name__}: {exc}",
