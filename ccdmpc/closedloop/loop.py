@@ -21,12 +21,11 @@ from ccdmpc.closedloop.cycle import MPS_TO_MPH, DriveCycle
 from ccdmpc.closedloop.energy_audit import EnergyAudit
 from ccdmpc.closedloop.prediction_check import PredictionCheck
 from ccdmpc.closedloop.record import ClosedLoopResult
+from ccdmpc.closedloop.setup import LoopSetup, set_up
 from ccdmpc.linearization.linearize import linearize
 from ccdmpc.model.energy import EnergyAccounting
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.plant import Plant, PlantSettings
-from ccdmpc.mpc.backends import make_controller
-from ccdmpc.mpc.reduction import choose_model_reduction, choose_time_scale_reduction
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
 from ccdmpc.objectives.objectives import (
@@ -113,193 +112,223 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                     progress: Callable[[float, float], None] | None = None) -> ClosedLoopResult:
     """Run the MPC-controlled plant over ``cycle`` and return an immutable record."""
     wall0 = time.perf_counter()
-    mpc_settings = mpc_settings or MPCSettings()
-    objective_settings = objective_settings or ObjectiveSettings()
-    loop_settings = loop_settings or ClosedLoopSettings()
     spec.validate(model)
-    names = list(model.state_names)
-    dt, N = mpc_settings.dt_s, mpc_settings.horizon
-    t_end = cycle.duration_s if loop_settings.until_s is None else min(cycle.duration_s,
-                                                                       loop_settings.until_s)
-    scale = spec.tracked.reference_per_cycle_unit
-    track = names.index(spec.tracked.state)
-    bound_idx = np.array([names.index(b.state) for b in spec.bounds], dtype=int)
-    energy_idx = np.array([model.edge_names.index(e) for e in spec.energy_edges], dtype=int)
-
-    u = model.input_nominal.copy()
-    for name, value in spec.initial_inputs.items():
-        u[model.input_names.index(name)] = value
-    acc = ObjectiveAccumulator(spec.tracked.objective_weight,
-                               [b.lower for b in spec.bounds], [b.upper for b in spec.bounds],
-                               [b.weight for b in spec.bounds])
-    timings = {"linearize_s": 0.0, "mpc_setup_s": 0.0, "mpc_solve_s": 0.0, "mpc_wall_s": 0.0,
-               "plant_s": 0.0, "objectives_s": 0.0, "reduction_s": 0.0}
-    counters = {"mpc_calls": 0, "mpc_failures": 0, "mpc_compiles": 0, "plant_rhs": 0,
-                "plant_jac": 0, "plant_steps": 0}
-    times, states, applied = [0.0], [], []
-    failure_statuses: dict[str, int] = {}
-    status, reason = "ok", ""
-
-    def power_of(x_full, u_now, t_now):
-        if energy_idx.size == 0:
-            return 0.0
-        flows = model.edge_flows(x_full, u_now, model.sink_values(t_now))
-        return float(flows[energy_idx].sum())
-
+    run = _Run(model, spec, cycle, mpc_settings or MPCSettings(),
+               objective_settings or ObjectiveSettings(), loop_settings or ClosedLoopSettings())
     try:
-        x = model.consistent(model.initial_state, u, model.sink_values(0.0))
-        t_red = time.perf_counter()
-        plant = Plant.at_operating_point(model, plant_settings, x, u, model.sink_values(0.0))
-        plant_model = plant.model
-        x = plant_model.consistent(x, u, model.sink_values(0.0))
-        timings["plant_reduction_s"] = time.perf_counter() - t_red
-        dyn_pos = {int(i): k for k, i in enumerate(plant_model.dynamic_index)}
-        t_lin = time.perf_counter()
-        lin = linearize(model, x, u, model.sink_values(0.0))
-        timings["linearize_s"] += time.perf_counter() - t_lin
-        t_red = time.perf_counter()
-        keep = tuple(int(i) for i in np.concatenate(
-            [[track], bound_idx, [names.index(s) for s in spec.prediction_dynamic]])
-            if int(i) in dyn_pos)
-        if mpc_settings.reduction_method == "eigen":
-            pred_alg = choose_model_reduction(lin, dt, model.algebraic, keep_dynamic=keep)
-        elif mpc_settings.reduction_method == "time_scale":
-            ties = tuple(names.index(t.state) for t in spec.ties)
-            pred_alg = choose_time_scale_reduction(lin, mpc_settings.fastest_mode_s,
-                                                   model.algebraic, keep + ties)
-        else:
-            pred_alg = model.algebraic.copy()
-        timings["reduction_s"] += time.perf_counter() - t_red
-        mpc = make_controller(model, spec, mpc_settings, pred_alg)
-        counters["mpc_compiles"] += mpc.compile_count
+        setup = set_up(model, spec, run.mpc_settings, plant_settings, run.u, run.timings)
     except (AlgebraicSolveError, RuntimeError, np.linalg.LinAlgError) as exc:
         return ClosedLoopResult.failure(f"setup: {exc}", time.perf_counter() - wall0)
+    run.begin(setup)
+    while run.t < run.t_end - 1e-9 and run.status == "ok":
+        queue = run.call_controller()
+        if queue is None:
+            break
+        run.apply(queue, progress)
+        run.check.end_call(run.x, complete=run.status == "ok")
+        limit = run.loop_settings.wall_time_limit_s
+        if limit is not None and time.perf_counter() - wall0 > limit:
+            run.status, run.reason = "failed", f"wall-time limit {limit} s"
+    return run.result(wall0)
 
-    accounting = spec.energy or EnergyAccounting()
-    audit = EnergyAudit(plant_model, accounting, x)
-    check = PredictionCheck(
-        None if accounting.charge_state is None else names.index(accounting.charge_state),
-        None if accounting.battery_current_state is None
-        else names.index(accounting.battery_current_state))
-    energy_row = np.zeros(model.n_edges)
-    energy_row[energy_idx] = 1.0
-    states.append(x.copy())
-    acc.add_power([0.0], [power_of(x, u, 0.0)])
-    t = 0.0
-    last_plan, last_plan_used = None, 0
-    energy_every = max(1, int(round(objective_settings.energy_sample_interval_s
-                                    / objective_settings.sample_interval_s)))
-    sample_counter = 0
-    while t < t_end - 1e-9 and status == "ok":
-        stage_times = t + dt * np.arange(N + 1)
+
+class _Run:
+    """One run's state between its steps: the time, state and last input, the controller's
+    last plan, the objective accumulators, the records, counters and timings."""
+
+    def __init__(self, model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
+                 mpc_settings: MPCSettings, objective_settings: ObjectiveSettings,
+                 loop_settings: ClosedLoopSettings) -> None:
+        self.model, self.spec, self.cycle = model, spec, cycle
+        self.mpc_settings, self.objective_settings = mpc_settings, objective_settings
+        self.loop_settings = loop_settings
+        self.names = list(model.state_names)
+        until = loop_settings.until_s
+        self.t_end = cycle.duration_s if until is None else min(cycle.duration_s, until)
+        self.scale = spec.tracked.reference_per_cycle_unit
+        self.track = self.names.index(spec.tracked.state)
+        self.bound_idx = np.array([self.names.index(b.state) for b in spec.bounds], dtype=int)
+        self.energy_idx = np.array([model.edge_names.index(e) for e in spec.energy_edges],
+                                   dtype=int)
+        self.u = model.input_nominal.copy()
+        for name, value in spec.initial_inputs.items():
+            self.u[model.input_names.index(name)] = value
+        self.acc = ObjectiveAccumulator(spec.tracked.objective_weight,
+                                        [b.lower for b in spec.bounds],
+                                        [b.upper for b in spec.bounds],
+                                        [b.weight for b in spec.bounds])
+        self.timings = {"linearize_s": 0.0, "mpc_setup_s": 0.0, "mpc_solve_s": 0.0,
+                        "mpc_wall_s": 0.0, "plant_s": 0.0, "objectives_s": 0.0,
+                        "reduction_s": 0.0}
+        self.counters = {"mpc_calls": 0, "mpc_failures": 0, "mpc_compiles": 0,
+                         "plant_rhs": 0, "plant_jac": 0, "plant_steps": 0}
+        self.times, self.states, self.applied = [0.0], [], []
+        self.failure_statuses: dict[str, int] = {}
+        self.status, self.reason = "ok", ""
+
+    def begin(self, setup: LoopSetup) -> None:
+        """Start from ``setup``: the audit, the prediction check, the first samples."""
+        model, spec = self.model, self.spec
+        self.x, self.plant, self.mpc = setup.x, setup.plant, setup.mpc
+        self.counters["mpc_compiles"] += self.mpc.compile_count
+        accounting = spec.energy or EnergyAccounting()
+        self.audit = EnergyAudit(self.plant.model, accounting, self.x)
+        self.check = PredictionCheck(
+            None if accounting.charge_state is None
+            else self.names.index(accounting.charge_state),
+            None if accounting.battery_current_state is None
+            else self.names.index(accounting.battery_current_state))
+        self.energy_row = np.zeros(model.n_edges)
+        self.energy_row[self.energy_idx] = 1.0
+        self.states.append(self.x.copy())
+        power = 0.0
+        if self.energy_idx.size:
+            flows = model.edge_flows(self.x, self.u, model.sink_values(0.0))
+            power = float(flows[self.energy_idx].sum())
+        self.acc.add_power([0.0], [power])
+        self.t = 0.0
+        self.last_plan, self.last_plan_used = None, 0
+        settings = self.objective_settings
+        self.energy_every = max(1, int(round(settings.energy_sample_interval_s
+                                             / settings.sample_interval_s)))
+        self.sample_counter = 0
+
+    def call_controller(self) -> list | None:
+        """One MPC call at ``t``: the inputs to hold next (the plan's first
+        ``inputs_applied``, or on a failed QP the last plan's unused ones); None when the
+        run ends on too many fallbacks."""
+        model, settings = self.model, self.mpc_settings
+        dt, N = settings.dt_s, settings.horizon
+        stage_times = self.t + dt * np.arange(N + 1)
         t_lin = time.perf_counter()
-        xs_now = model.sink_values(t)
-        lin = linearize(model, x, u, xs_now)
-        timings["linearize_s"] += time.perf_counter() - t_lin
+        lin = linearize(model, self.x, self.u, model.sink_values(self.t))
+        self.timings["linearize_s"] += time.perf_counter() - t_lin
         sinks = np.array([model.sink_values(s) for s in stage_times[:N]])
         t_mpc = time.perf_counter()
-        plan = mpc.solve(lin, x, u, cycle.speed(stage_times) * scale, sinks)
-        timings["mpc_wall_s"] += time.perf_counter() - t_mpc
-        timings["mpc_setup_s"] += plan.setup_s
-        timings["mpc_solve_s"] += plan.solve_s
-        counters["mpc_calls"] += 1
+        plan = self.mpc.solve(lin, self.x, self.u, self.cycle.speed(stage_times) * self.scale,
+                              sinks)
+        self.timings["mpc_wall_s"] += time.perf_counter() - t_mpc
+        self.timings["mpc_setup_s"] += plan.setup_s
+        self.timings["mpc_solve_s"] += plan.solve_s
+        self.counters["mpc_calls"] += 1
         if plan.success:
-            queue = list(plan.inputs[: mpc_settings.inputs_applied])
-            last_plan, last_plan_used = plan, mpc_settings.inputs_applied
-            full_holds = int(np.floor((t_end - t) / dt + 1e-9))
+            queue = list(plan.inputs[: settings.inputs_applied])
+            self.last_plan, self.last_plan_used = plan, settings.inputs_applied
+            full_holds = int(np.floor((self.t_end - self.t) / dt + 1e-9))
             if full_holds >= len(queue):
-                check.start_call(x, plan.states, len(queue), mpc.hold_stage_offset,
-                                 plan.hold_means)
-        else:
-            counters["mpc_failures"] += 1
-            failure_statuses[plan.status] = failure_statuses.get(plan.status, 0) + 1
-            if (loop_settings.max_mpc_failures is not None
-                    and counters["mpc_failures"] > loop_settings.max_mpc_failures):
-                status, reason = "failed", f"more than {loop_settings.max_mpc_failures} MPC " \
-                                           "fallbacks"
-                break
-            queue = []
-            for _ in range(mpc_settings.inputs_applied):
-                if last_plan is not None and last_plan_used < N:
-                    queue.append(last_plan.inputs[last_plan_used])
-                    last_plan_used += 1
-                else:
-                    queue.append(u.copy())
-        for u_next in queue:
-            if t >= t_end - 1e-9:
-                break
-            u_next = np.clip(u_next, model.input_lower, model.input_upper)
-            t1 = min(t + dt, t_end)
-            grid = _grid(t, t1, objective_settings.sample_interval_s)
-            t_pl = time.perf_counter()
-            result = plant.hold(t, t1, x, u_next, grid)
-            timings["plant_s"] += time.perf_counter() - t_pl
-            counters["plant_rhs"] += result.n_rhs
-            counters["plant_jac"] += result.n_jac
-            counters["plant_steps"] += 0 if result.step_times is None else len(result.step_times)
-            if not result.success:
-                status, reason = "failed", f"plant integration failed at t={t:.3f} s: " \
-                                           f"{result.message}"
-                break
-            t_obj = time.perf_counter()
-            hold_t, hold_x, hold_flows, on_grid = _dense_hold(plant, t, x, u_next, result)
-            audit.add_hold(hold_t, hold_x, hold_flows)
-            check.add_hold(hold_t, hold_x)
-            if np.any(on_grid):
-                ts = hold_t[on_grid]
-                tracked, bounded = hold_x[on_grid, track], hold_x[on_grid][:, bound_idx]
-                acc.add_samples(tracked - cycle.speed(ts) * scale, bounded)
-                idx = np.arange(sample_counter + 1, sample_counter + ts.size + 1)
-                pick = np.flatnonzero(idx % energy_every == 0)
-                acc.add_power(ts[pick], hold_flows[on_grid][pick] @ energy_row)
-                sample_counter += ts.size
-                reason = _range_violation(spec, names, hold_t, hold_x)
-            timings["objectives_s"] += time.perf_counter() - t_obj
-            x, u, t = result.x, u_next, t1
-            if t1 - hold_t[0] < dt - 1e-9:
-                check.end_call(x, complete=False)
-            times.append(t)
-            states.append(x.copy())
-            applied.append(u.copy())
-            if progress is not None:
-                progress(t, t_end)
-            if reason:
-                status = "failed"
-                break
-        check.end_call(x, complete=status == "ok")
-        if (loop_settings.wall_time_limit_s is not None
-                and time.perf_counter() - wall0 > loop_settings.wall_time_limit_s):
-            status, reason = "failed", f"wall-time limit {loop_settings.wall_time_limit_s} s"
+                self.check.start_call(self.x, plan.states, len(queue),
+                                      self.mpc.hold_stage_offset, plan.hold_means)
+            return queue
+        self.counters["mpc_failures"] += 1
+        self.failure_statuses[plan.status] = self.failure_statuses.get(plan.status, 0) + 1
+        most = self.loop_settings.max_mpc_failures
+        if most is not None and self.counters["mpc_failures"] > most:
+            self.status, self.reason = "failed", f"more than {most} MPC fallbacks"
+            return None
+        queue = []
+        for _ in range(settings.inputs_applied):
+            if self.last_plan is not None and self.last_plan_used < N:
+                queue.append(self.last_plan.inputs[self.last_plan_used])
+                self.last_plan_used += 1
+            else:
+                queue.append(self.u.copy())
+        return queue
 
-    metrics = dict(acc.values())
-    metrics["J_size"] = size_objective(model.design, spec.size_weights)
-    metrics["J_tot_m1"] = total_objective(metrics, objective_settings, 1)
-    metrics["J_tot_m4"] = total_objective(metrics, objective_settings, 4)
-    metrics["mean_abs_speed_error_mph"] = acc.mean_abs_error / scale * MPS_TO_MPH
-    metrics["max_violation"] = {(b.name or b.state): float(v)
-                                for b, v in zip(spec.bounds, acc.max_violation, strict=True)}
-    held = np.array(states)
-    metrics["bounded_ranges"] = {(b.name or b.state): [float(held[:, i].min()),
-                                                        float(held[:, i].max())]
-                                 for b, i in zip(spec.bounds, bound_idx, strict=True)}
-    metrics["simulated_s"] = float(t)
-    metrics.update(counters)
-    metrics["mpc_failure_statuses"] = failure_statuses
-    metrics["mpc_retries"] = mpc.retries
-    metrics["prediction_dynamic_states"] = int((~mpc.prediction_algebraic).sum())
-    metrics["plant_dynamic_states"] = int(plant_model.dynamic_index.size)
-    metrics["energy_audit"] = audit.result(x)
-    metrics["prediction_check"] = check.result()
-    metrics.update(timings)
-    metrics["wall_s"] = time.perf_counter() - wall0
-    if status != "ok":
-        for key in ("J_st", "J_sc", "J_en", "J_tot_m1", "J_tot_m4"):
-            metrics[key] = float("nan")
-    return ClosedLoopResult(
-        status=status, reason=reason, metrics=metrics,
-        times_s=np.array(times), states=np.array(states),
-        inputs=np.array(applied).reshape(len(applied), model.n_inputs),
-        reference=cycle.speed(np.array(times)) * scale,
-        state_names=model.state_names, input_names=model.input_names,
-        design=dict(model.design),
-    )
+    def apply(self, queue: list, progress) -> None:
+        """Hold each input of ``queue`` for ``dt`` (the last hold ends at the cycle's end),
+        recording states and objectives; stops on a failure."""
+        dt = self.mpc_settings.dt_s
+        for u_next in queue:
+            if self.t >= self.t_end - 1e-9:
+                break
+            u_next = np.clip(u_next, self.model.input_lower, self.model.input_upper)
+            t0, t1 = self.t, min(self.t + dt, self.t_end)
+            result = self._integrate(t0, t1, u_next)
+            if not result.success:
+                self.status, self.reason = "failed", f"plant integration failed at " \
+                                                     f"t={t0:.3f} s: {result.message}"
+                break
+            hold_t = self._record_hold(t0, t1, u_next, result)
+            self.x, self.u, self.t = result.x, u_next, t1
+            if t1 - hold_t[0] < dt - 1e-9:
+                self.check.end_call(self.x, complete=False)
+            self.times.append(self.t)
+            self.states.append(self.x.copy())
+            self.applied.append(self.u.copy())
+            if progress is not None:
+                progress(self.t, self.t_end)
+            if self.reason:
+                self.status = "failed"
+                break
+
+    def _integrate(self, t0: float, t1: float, u_next: np.ndarray):
+        """One plant hold on ``[t0, t1]``, its counters and time recorded."""
+        grid = _grid(t0, t1, self.objective_settings.sample_interval_s)
+        t_pl = time.perf_counter()
+        result = self.plant.hold(t0, t1, self.x, u_next, grid)
+        self.timings["plant_s"] += time.perf_counter() - t_pl
+        self.counters["plant_rhs"] += result.n_rhs
+        self.counters["plant_jac"] += result.n_jac
+        self.counters["plant_steps"] += 0 if result.step_times is None \
+            else len(result.step_times)
+        return result
+
+    def _record_hold(self, t0: float, t1: float, u_next: np.ndarray, result) -> np.ndarray:
+        """The hold's dense states into the audit, the prediction check and the objectives
+        (and a physical-range violation into ``reason``); returns the hold's times."""
+        t_obj = time.perf_counter()
+        hold_t, hold_x, hold_flows, on_grid = _dense_hold(self.plant, t0, self.x, u_next,
+                                                          result)
+        self.audit.add_hold(hold_t, hold_x, hold_flows)
+        self.check.add_hold(hold_t, hold_x)
+        if np.any(on_grid):
+            ts = hold_t[on_grid]
+            tracked = hold_x[on_grid, self.track]
+            bounded = hold_x[on_grid][:, self.bound_idx]
+            self.acc.add_samples(tracked - self.cycle.speed(ts) * self.scale, bounded)
+            idx = np.arange(self.sample_counter + 1, self.sample_counter + ts.size + 1)
+            pick = np.flatnonzero(idx % self.energy_every == 0)
+            self.acc.add_power(ts[pick], hold_flows[on_grid][pick] @ self.energy_row)
+            self.sample_counter += ts.size
+            self.reason = _range_violation(self.spec, self.names, hold_t, hold_x)
+        self.timings["objectives_s"] += time.perf_counter() - t_obj
+        return hold_t
+
+    def result(self, wall0: float) -> ClosedLoopResult:
+        """The run's record: objectives, validation figures, counters and timings."""
+        model, spec, acc, mpc = self.model, self.spec, self.acc, self.mpc
+        objective_settings = self.objective_settings
+        metrics = dict(acc.values())
+        metrics["J_size"] = size_objective(model.design, spec.size_weights)
+        metrics["J_tot_m1"] = total_objective(metrics, objective_settings, 1)
+        metrics["J_tot_m4"] = total_objective(metrics, objective_settings, 4)
+        metrics["mean_abs_speed_error_mph"] = acc.mean_abs_error / self.scale * MPS_TO_MPH
+        metrics["max_violation"] = {(b.name or b.state): float(v)
+                                    for b, v in zip(spec.bounds, acc.max_violation,
+                                                    strict=True)}
+        held = np.array(self.states)
+        metrics["bounded_ranges"] = {(b.name or b.state): [float(held[:, i].min()),
+                                                            float(held[:, i].max())]
+                                     for b, i in zip(spec.bounds, self.bound_idx, strict=True)}
+        metrics["simulated_s"] = float(self.t)
+        metrics.update(self.counters)
+        metrics["mpc_failure_statuses"] = self.failure_statuses
+        metrics["mpc_retries"] = mpc.retries
+        metrics["prediction_dynamic_states"] = int((~mpc.prediction_algebraic).sum())
+        metrics["plant_dynamic_states"] = int(self.plant.model.dynamic_index.size)
+        metrics["energy_audit"] = self.audit.result(self.x)
+        metrics["prediction_check"] = self.check.result()
+        metrics.update(self.timings)
+        metrics["wall_s"] = time.perf_counter() - wall0
+        if self.status != "ok":
+            for key in ("J_st", "J_sc", "J_en", "J_tot_m1", "J_tot_m4"):
+                metrics[key] = float("nan")
+        times = np.array(self.times)
+        return ClosedLoopResult(
+            status=self.status, reason=self.reason, metrics=metrics,
+            times_s=times, states=np.array(self.states),
+            inputs=np.array(self.applied).reshape(len(self.applied), model.n_inputs),
+            reference=self.cycle.speed(times) * self.scale,
+            state_names=model.state_names, input_names=model.input_names,
+            design=dict(model.design),
+        )
