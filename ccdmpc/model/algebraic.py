@@ -15,6 +15,7 @@ import scipy.linalg as sla
 from scipy.linalg import lapack
 
 from ccdmpc.model.contributions import edge_flows_into, residual_and_scale
+from ccdmpc.model.elimination import eliminated_block
 
 _getrs = lapack.dgetrs
 
@@ -193,9 +194,7 @@ class AlgebraicStates:
         jx[rows[on_x], cols[on_x]] = values[on_x]
         c, dc = self.capacitances(x)
         d, a = self.dynamic_index, self.algebraic_index
-        jdd = jx[np.ix_(d, d)]
-        if a.size:
-            jdd = jdd - jx[np.ix_(d, a)] @ sla.solve(jx[np.ix_(a, a)], jx[np.ix_(a, d)])
+        jdd = eliminated_block(jx, d, a)
         xdot = f[d] / c[d]
         jdd = jdd / c[d][:, None]
         jdd[np.diag_indices_from(jdd)] -= xdot * dc[d] / c[d]

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ccdmpc.graph.nonlinear import Nonlinear
+from ccdmpc.model.elimination import by_participation, eliminated_block
 from ccdmpc.model.graph_model import GraphModel
 
 
@@ -46,11 +47,8 @@ def reduced_state_matrix(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np
     _, jx, _, _ = model.residual_and_jacobian(x, u, xs)
     A = jx.toarray()
     c, _ = model.capacitances(x)
-    d, a = np.flatnonzero(~algebraic), np.flatnonzero(algebraic)
-    a_dd = A[np.ix_(d, d)]
-    if a.size:
-        a_dd = a_dd - A[np.ix_(d, a)] @ sla.solve(A[np.ix_(a, a)], A[np.ix_(a, d)])
-    return a_dd / c[d][:, None], d
+    d = np.flatnonzero(~algebraic)
+    return eliminated_block(A, d, np.flatnonzero(algebraic)) / c[d][:, None], d
 
 
 def choose_quasi_steady(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.ndarray,
@@ -93,9 +91,9 @@ def choose_quasi_steady(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.
         if not fast:
             break
         for mode in fast:
-            participation = np.abs(left[:, mode] * right[:, mode])
+            participation, order = by_participation(left[:, mode], right[:, mode])
             accepted = None
-            for k in (int(k) for k in np.argsort(participation)[::-1]):
+            for k in order:
                 if d[k] in keep_dynamic or d[k] in skipped or participation[k] < 0.05 * \
                         participation.max():
                     continue

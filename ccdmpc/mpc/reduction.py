@@ -13,16 +13,13 @@ import numpy as np
 import scipy.linalg as sla
 
 from ccdmpc.linearization.linearize import LinearModel
+from ccdmpc.model.elimination import by_participation, eliminated_block
 
 
 def reduced_euler_map(lin: LinearModel, algebraic: np.ndarray, dt: float):
     """``I + dt * C_d^-1 (A_dd - A_da A_aa^-1 A_ad)`` for the given algebraic set."""
-    A = lin.A.toarray()
     d = np.flatnonzero(~algebraic)
-    a = np.flatnonzero(algebraic)
-    a_dd = A[np.ix_(d, d)]
-    if a.size:
-        a_dd = a_dd - A[np.ix_(d, a)] @ sla.solve(A[np.ix_(a, a)], A[np.ix_(a, d)])
+    a_dd = eliminated_block(lin.A.toarray(), d, np.flatnonzero(algebraic))
     return np.eye(d.size) + dt * a_dd / lin.C[d][:, None], d
 
 
@@ -53,8 +50,7 @@ def choose_model_reduction(lin: LinearModel, dt: float, plant_algebraic: np.ndar
         worst = int(np.argmax(np.abs(values)))
         if np.abs(values[worst]) <= 1.0 + tolerance:
             return algebraic
-        participation = np.abs(left[:, worst] * right[:, worst])
-        order = [int(k) for k in np.argsort(participation)[::-1]]
+        _, order = by_participation(left[:, worst], right[:, worst])
         # prefer states that may be zeroed; the kept ones (tracked, bounded) only as a last
         # resort - a bounded state can be algebraic in the prediction too
         order = [k for k in order if d[k] not in keep_dynamic] + \
@@ -100,10 +96,9 @@ def choose_time_scale_reduction(lin: LinearModel, fastest_time_s: float,
         order = np.argsort(-np.abs(lam))
         candidates = [k for k in order if abs(lam[k]) * fastest_time_s > 1.0]
         for mode in candidates:
-            left, right = vl[:, mode].conj(), vr[:, mode]
-            participation = np.abs(left * right) / max(abs(left @ right), 1e-300)
+            participation, order = by_participation(vl[:, mode], vr[:, mode])
             chosen = None
-            for k in np.argsort(-participation):
+            for k in order:
                 if participation[k] < 0.1 * participation.max():
                     break  # the mode's own states are kept: leave the mode alone
                 if int(d[k]) in keep or int(d[k]) in stuck:
