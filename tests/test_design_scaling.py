@@ -8,10 +8,11 @@ from ccdmpc_problems.toys import battery_bus, thermal_loop
 
 
 def test_thermal_loop_design_scales_only_named_elements(rng):
-    model = build_model(thermal_loop.build_system())
+    nominal = build_model(thermal_loop.build_system())
+    model = nominal.with_design({"radiator_size": 4.0})
+    np.testing.assert_array_equal(nominal.psi, np.ones(model.n_edges))  # left as it was
     radiator_edge = model.edge_names.index("loop.e4")
     cold = model.state_names.index("loop.cold_side_temperature")
-    model.set_design({"radiator_size": 4.0})
     expected_psi = np.ones(model.n_edges)
     expected_psi[radiator_edge] = 4.0
     expected_psi_c = np.ones(model.n_states)
@@ -38,7 +39,7 @@ def test_battery_design_inverse_and_affine_factors():
 def test_unknown_design_variable_is_an_error():
     model = build_model(thermal_loop.build_system())
     with pytest.raises(KeyError, match="unknown design variable 'radiator'"):
-        model.set_design({"radiator": 2.0})
+        model.with_design({"radiator": 2.0})
 
 
 def test_toys_cover_every_vertex_and_edge_type():

@@ -582,39 +582,45 @@ def test_c_design_variables_scale_what_supplement_iv_names(model):
         t5: ({("transaxle_loop", 2)}, {("transaxle_loop", 4)}),
     }
     base = dict(control.BASE_DESIGN)
-    model.set_design(base)
+    model = model.with_design(base)
     psi_c0, psi0 = model.psi_c.copy(), model.psi.copy()
-    try:
-        for name, (caps, edges) in targets.items():
-            model.set_design({**base, name: 25.0})
-            cap_idx = sorted(g.vertex_of(*k) for k in caps)
-            edge_idx = sorted(g.edge_of(*k) for k in edges)
-            assert list(np.flatnonzero(model.psi_c != psi_c0)) == cap_idx
-            assert list(np.flatnonzero(model.psi != psi0)) == edge_idx
-            assert np.allclose(model.psi_c[cap_idx], 25.0) and np.allclose(model.psi[edge_idx],
-                                                                           25.0)
-        model.set_design({**base, t6: 7.0})
-        battery_caps = [g.vertex_of("battery", k) for k in range(1, 6)]
-        wheel_cap = g.vertex_of("wheels", 1)
-        assert sorted(np.flatnonzero(model.psi_c != psi_c0)) == sorted(battery_caps + [wheel_cap])
-        assert np.allclose(model.psi_c[battery_caps], 7.0)
-        assert model.psi_c[wheel_cap] == pytest.approx(187 + 0.591 * 7)
-        changed = {model.edge_names[j] for j in np.flatnonzero(model.psi != psi0)}
-        assert changed == {"battery.e4", "battery.e5", "battery.e6", "battery.e7",
-                           "wheels.e3", "wheels.e4"}
-        assert model.psi[g.edge_of("battery", 4)] == pytest.approx(1 / 7)
-        for k in (5, 6, 7):
-            assert model.psi[g.edge_of("battery", k)] == 7.0
-        for k in (3, 4):
-            assert model.psi[g.edge_of("wheels", k)] == pytest.approx(1808 + 5.776 * 7)
-        cap, _ = model.capacitances(model.initial_state)
-        assert cap[g.vertex_of("battery", 1)] == pytest.approx(
-            7 * 1.368e6 * nl.open_circuit_voltage(0.5))
-        assert cap[wheel_cap] == pytest.approx(187 + 0.591 * 7)
-        # the battery-loop edge that C48 keeps is scaled by theta_c1 only (A7)
-        assert model.psi[g.edge_of("battery_loop", 5)] == 100.0
-    finally:
-        model.set_design(base)
+    for name, (caps, edges) in targets.items():
+        variant = model.with_design({name: 25.0})
+        cap_idx = sorted(g.vertex_of(*k) for k in caps)
+        edge_idx = sorted(g.edge_of(*k) for k in edges)
+        assert list(np.flatnonzero(variant.psi_c != psi_c0)) == cap_idx
+        assert list(np.flatnonzero(variant.psi != psi0)) == edge_idx
+        assert np.allclose(variant.psi_c[cap_idx], 25.0) and np.allclose(variant.psi[edge_idx],
+                                                                         25.0)
+    model = model.with_design({t6: 7.0})
+    battery_caps = [g.vertex_of("battery", k) for k in range(1, 6)]
+    wheel_cap = g.vertex_of("wheels", 1)
+    assert sorted(np.flatnonzero(model.psi_c != psi_c0)) == sorted(battery_caps + [wheel_cap])
+    assert np.allclose(model.psi_c[battery_caps], 7.0)
+    assert model.psi_c[wheel_cap] == pytest.approx(187 + 0.591 * 7)
+    changed = {model.edge_names[j] for j in np.flatnonzero(model.psi != psi0)}
+    assert changed == {"battery.e4", "battery.e5", "battery.e6", "battery.e7",
+                       "wheels.e3", "wheels.e4"}
+    assert model.psi[g.edge_of("battery", 4)] == pytest.approx(1 / 7)
+    for k in (5, 6, 7):
+        assert model.psi[g.edge_of("battery", k)] == 7.0
+    for k in (3, 4):
+        assert model.psi[g.edge_of("wheels", k)] == pytest.approx(1808 + 5.776 * 7)
+    cap, _ = model.capacitances(model.initial_state)
+    assert cap[g.vertex_of("battery", 1)] == pytest.approx(
+        7 * 1.368e6 * nl.open_circuit_voltage(0.5))
+    assert cap[wheel_cap] == pytest.approx(187 + 0.591 * 7)
+    # the battery-loop edge that C48 keeps is scaled by theta_c1 only (A7)
+    assert model.psi[g.edge_of("battery_loop", 5)] == 100.0
+
+
+def test_a_new_design_leaves_the_model_it_came_from_as_it_was(model):
+    before = (model.psi_c.copy(), model.psi.copy(), dict(model.design))
+    variant = model.with_design({DESIGN_NAMES[0]: 25.0})
+    assert variant is not model and variant.design[DESIGN_NAMES[0]] == 25.0
+    np.testing.assert_array_equal(model.psi_c, before[0])
+    np.testing.assert_array_equal(model.psi, before[1])
+    assert model.design == before[2]
 
 
 def test_d_open_loop_minute_stays_physical(model):

@@ -14,7 +14,6 @@ import pytest
 import scipy.linalg as sla
 
 from ccdmpc.model import build_model
-from ccdmpc.model.flows import FlowKernel
 from ccdmpc.model.plant import Plant, PlantSettings
 from ccdmpc.model.quasi_steady import (
     choose_quasi_steady,
@@ -113,20 +112,6 @@ def test_bad_quasi_steady_requests_are_refused(operating_point):
         PlantSettings(rtol=-1.0)
     with pytest.raises(ValueError, match="fastest_time_constant_s"):
         choose_quasi_steady(model, *operating_point[1:], 0.0)
-
-
-def test_flow_magnitude_bounds_the_flow_and_does_not_cancel(rng):
-    types = np.arange(1, 9)
-    kernel = FlowKernel(types)
-    t, h, u = rng.normal(size=8) * 10, rng.normal(size=8) * 10, rng.normal(size=8)
-    P, *_ = kernel.evaluate(t, h, u, derivatives=False)
-    size = kernel.magnitude(t, h, u)
-    assert np.all(size >= np.abs(P) - 1e-12)
-    # type 5 (t - h) with equal temperatures: the flow cancels, its magnitude does not
-    P5, *_ = kernel.evaluate(np.full(8, 300.0), np.full(8, 300.0), np.ones(8), False)
-    size5 = kernel.magnitude(np.full(8, 300.0), np.full(8, 300.0), np.ones(8))
-    assert P5[0, 4] == 0.0
-    assert size5[0, 4] == pytest.approx(600.0)
 
 
 def test_compiled_residual_pass_matches_numpy_oracle_and_vectorized_path(operating_point, rng):

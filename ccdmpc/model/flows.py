@@ -51,21 +51,6 @@ class FlowKernel:
         self.d2_1 = has(2)
         self.d2_t = has(3, 8)
 
-    def magnitude(self, t: np.ndarray, h: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Sum of the magnitudes of the terms of ``P`` (rows as :meth:`evaluate`'s ``P``).
-
-        The scale of the rounding error of ``P``: type 5's ``t - h`` cancels when the two
-        temperatures are close, while ``|t| + |h|`` does not.
-        """
-        U = np.abs(np.where(self.uses_u, u, 1.0))
-        at, ah = np.abs(t), np.abs(h)
-        ath, att = at * ah, at * at
-        core0 = self.k_t * at + np.abs(self.k_h) * ah + self.k_th * ath + self.k_tt * att + \
-            self.k_ttt * att * at
-        core1 = self.d1_1 + self.d1_h * ah + self.d1_t * at + self.d1_tt * att
-        core2 = self.d2_1 + self.d2_t * at
-        return np.stack([U * core0, U * core1, U * core2])
-
     def evaluate(self, t: np.ndarray, h: np.ndarray, u: np.ndarray, derivatives: bool = True):
         """Return ``P, dP/dt, dP/dh, dP/du``, each of shape ``(3, n_edges)``.
 

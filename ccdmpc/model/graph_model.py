@@ -107,7 +107,7 @@ class GraphModel(AlgebraicStates, FlowQueries):
         self.input_nominal = np.array([s.nominal for s in graph.inputs])
         self._x_alg_guess = np.zeros(self.algebraic_index.size)
         self._alg_lu = None
-        self.set_design(design or {})
+        self._set_design(design or {})
 
     # -- structure ------------------------------------------------------------------
     def _build_capacitances(self) -> None:
@@ -214,8 +214,15 @@ class GraphModel(AlgebraicStates, FlowQueries):
             cache[key] = build(self)
         return cache[key]
 
-    def set_design(self, design: Mapping[str, float]) -> None:
-        """Set design-variable values (Eq. 3): recomputes ``Psi_c`` and ``Psi`` only."""
+    def with_design(self, design: Mapping[str, float]) -> GraphModel:
+        """A new model of the same graph and quasi-steady set with ``design``'s values (the
+        variables it does not name keep this model's); this model is left as it is."""
+        return GraphModel(self.graph, {**self.design, **design},
+                          quasi_steady=np.flatnonzero(self.quasi_steady))
+
+    def _set_design(self, design: Mapping[str, float]) -> None:
+        """Set design-variable values (Eq. 3), the others nominal: ``Psi_c`` and ``Psi``.
+        Only the constructor calls it: a model with another design is another model."""
         values = {d.name: d.nominal for d in self.graph.design_variables}
         for name, value in design.items():
             if name not in values:

@@ -51,10 +51,8 @@ def check_design(model: GraphModel, design: Mapping[str, float], where: str) -> 
 def problem_model(problem: str, design: Mapping[str, float], where: str = "design"):
     """The problem's numeric model with ``design`` applied, and its control spec."""
     composed = composed_problem(problem)
-    model = GraphModel(composed.graph)
-    check_design(model, design, where)
-    model.set_design(design)
-    return model, composed.spec
+    check_design(GraphModel(composed.graph), design, where)
+    return GraphModel(composed.graph, design), composed.spec
 
 
 def evaluate_design(problem: str, design: Mapping[str, float], cycle: DriveCycle,

@@ -116,22 +116,3 @@ BASE_DESIGN: dict[str, float] = dict(zip(DESIGN_NAMES, (100.0, 100.0, 100.0, 100
 #: J_size internal weights w_c (Sec. V.A): 1 for the five heat exchangers, 0 for the battery.
 SIZE_WEIGHTS: dict[str, float] = dict(zip(DESIGN_NAMES, (1.0, 1.0, 1.0, 1.0, 1.0, 0.0),
                                           strict=True))
-
-#: Objective weights and normalisations (Eqs. 4-8, Sec. V.A).
-OBJECTIVE_WEIGHTS = {"state_tracking": 0.5, "state_constraints": 0.5, "energy": 0.5,
-                     "size": 0.5}
-OBJECTIVE_NORMALISATION = {"state_tracking": 1e-7, "state_constraints": 1e-10,
-                           "energy": 1e-7, "size": 1e-1}
-
-#: Controller design variables (Sec. V.A) and the base controller (Sec. V.B).
-CONTROLLER_DESIGN_CHOICES: dict[str, tuple[float, ...]] = {
-    "time_step_s": (0.5, 1.0, 2.0, 3.0),
-    "input_band_epsilon": (0.2, 0.25, 0.3, 0.35, 0.4),
-    "speed_tracking_weight": (10.0, 25.0, 50.0) + tuple(float(v) for v in range(100, 1001, 100))
-    + (1500.0, 2000.0, 3000.0, 5000.0, 10000.0, 50000.0, 100000.0),
-}
-BASE_CONTROLLER = {"time_step_s": 1.0, "input_band_epsilon": 0.25,
-                   "speed_tracking_weight": 100.0}
-#: MPC horizon N_p and the number of computed inputs applied before re-solving (Sec. V.A).
-HORIZON_STEPS = 4
-INPUTS_APPLIED_PER_SOLVE = 2
