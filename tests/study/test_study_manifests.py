@@ -26,7 +26,7 @@ BAD = [
     ({"algorithm": {"seed": None}}, "[algorithm] missing key 'seed'"),
     ({"execution": {"threads": 2}}, "[execution] unknown key 'threads'"),
     ({"variables": {"locked": []}}, "[variables] unknown key 'locked'"),
-    ({"plant": {"method": "BDF"}}, "[plant]: unknown key 'method'"),
+    ({"plant": {"integrator": "BDF"}}, "[plant]: unknown key 'integrator'"),
     # types
     ({"algorithm": {"pop_size": "60"}}, "pop_size must be an integer"),
     ({"algorithm": {"n_gen": 2.5}}, "n_gen must be an integer"),
