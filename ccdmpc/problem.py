@@ -46,7 +46,9 @@ class Reference:
         :attr:`Problem.controller_choices` order), ``J_st``, ``J_sc``, ``J_en``, ``J_size``,
         ``J_tot_m1``, ``mph`` (mean tracking error) and ``generation`` (None: unknown).
     reductions : mapping
-        Per role the reduction table's printed cells (objectives, then J_tot).
+        Per role the reduction table's printed cells, one per :attr:`reduction_columns`.
+    reduction_columns : tuple of str
+        The metric of each cell of :attr:`reductions`.
     weights : mapping
         The outer weights w_i behind the published weighted objectives.
     plant_symbols : tuple of str
@@ -67,6 +69,7 @@ class Reference:
     source: str = ""
     designs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     reductions: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    reduction_columns: tuple[str, ...] = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1")
     weights: Mapping[str, float] = field(default_factory=dict)
     plant_symbols: tuple[str, ...] = ()
     controller_symbols: Mapping[str, str] = field(default_factory=dict)
@@ -74,6 +77,12 @@ class Reference:
     validation_other_bounds: str = "-"
     validation_title: str = ""
     validation_notes: tuple[str, ...] = ()
+
+    def reduction(self, role: str, metric: str) -> str:
+        """The published reduction cell of ``metric`` for ``role`` ("-" if none)."""
+        if role not in self.reductions or metric not in self.reduction_columns:
+            return "-"
+        return self.reductions[role][self.reduction_columns.index(metric)]
 
 
 @dataclass(frozen=True)

@@ -199,7 +199,7 @@ def test_no_import_cycle_between_packages_or_modules():
      "closedloop (floor 5) may not import results (floor 7)"),
     ("ccdmpc.study.worker", "def f():\n    from ccdmpc.results import tables\n",
      "study (floor 6) may not import results (floor 7)"),
-    ("ccdmpc.design.space", "import ccdmpc.objectives.objectives\n",
+    ("ccdmpc.design.space", "import ccdmpc.objectives.settings\n",
      "design (floor 1) may not import objectives (floor 1)"),
     ("ccdmpc.study.worker", "from ccdmpc.closedloop.record import _jsonable\n",
      "imports the private ccdmpc.closedloop.record._jsonable"),

@@ -29,12 +29,7 @@ from ccdmpc.mpc.controllers import make_mpc
 from ccdmpc.mpc.reduction import choose_model_reduction, choose_time_scale_reduction
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
-from ccdmpc.objectives.objectives import (
-    ObjectiveAccumulator,
-    ObjectiveSettings,
-    size_objective,
-    total_objective,
-)
+from ccdmpc.objectives import ObjectiveAccumulator, ObjectiveSettings, RunData, objective_metrics
 
 
 @dataclass(frozen=True)
@@ -272,10 +267,10 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
                 and time.perf_counter() - wall0 > loop_settings.wall_time_limit_s):
             status, reason = "failed", f"wall-time limit {loop_settings.wall_time_limit_s} s"
 
-    metrics = dict(acc.values())
-    metrics["J_size"] = size_objective(model.design, spec.size_weights)
-    metrics["J_tot_m1"] = total_objective(metrics, objective_settings, 1)
-    metrics["J_tot_m4"] = total_objective(metrics, objective_settings, 4)
+    metrics = objective_metrics(RunData(
+        acc, model.design, spec.size_weights, np.array(times), np.array(states),
+        np.array(applied).reshape(len(applied), model.n_inputs), model.state_names,
+        model.input_names), objective_settings.weights, failed=status != "ok")
     metrics["mean_abs_speed_error_mph"] = acc.mean_abs_error / scale * MPS_TO_MPH
     metrics["max_violation"] = {(b.name or b.state): float(v)
                                 for b, v in zip(spec.bounds, acc.max_violation, strict=True)}
@@ -293,9 +288,6 @@ def run_closed_loop(model: GraphModel, spec: ControlSpec, cycle: DriveCycle,
     metrics["prediction_check"] = check.result()
     metrics.update(timings)
     metrics["wall_s"] = time.perf_counter() - wall0
-    if status != "ok":
-        for key in ("J_st", "J_sc", "J_en", "J_tot_m1", "J_tot_m4"):
-            metrics[key] = float("nan")
     return ClosedLoopResult(
         status=status, reason=reason, metrics=metrics,
         times_s=np.array(times), states=np.array(states),

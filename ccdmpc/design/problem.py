@@ -5,7 +5,8 @@ study runner parallelizes it and serves stored designs from its cache); outcomes
 back in population order, so the result does not depend on how the batch was run.
 
 Objectives are metric names of a closed-loop run (``J_tot_m4`` for the paper's GA, a list
-such as ``["J_st", "J_sc", "J_en", "J_size"]`` for NSGA-II).
+such as ``["J_st", "J_sc", "J_en", "J_size"]`` for NSGA-II); the study manifest checks them
+against :func:`ccdmpc.objectives.minimizable_metrics`.
 
 Failed evaluations
 ------------------
@@ -33,9 +34,6 @@ FAILED_OBJECTIVE = 1.0e12
 #: Constraint value of a failed evaluation (> 0 is infeasible in pymoo).
 FAILED_CONSTRAINT = 1.0
 
-#: Metrics that can be objectives.
-OBJECTIVE_NAMES = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4",
-                   "mean_abs_speed_error_mph")
 ALGORITHMS = ("ga", "nsga2")
 
 
@@ -63,9 +61,9 @@ class CoDesignProblem(Problem):
                  batch_evaluate: Callable[[list[DesignPoint]], list[Outcome]]) -> None:
         if space.n_var == 0:
             raise ValueError("no free design variable")
-        unknown = [o for o in objectives if o not in OBJECTIVE_NAMES]
-        if unknown or not objectives:
-            raise ValueError(f"objectives must be among {OBJECTIVE_NAMES}, got {objectives}")
+        if not objectives:
+            raise ValueError("no objective (the study manifest names which metrics to "
+                             "minimize)")
         super().__init__(n_var=space.n_var, n_obj=len(objectives), n_ieq_constr=1,
                          xl=space.xl, xu=space.xu)
         self.space = space

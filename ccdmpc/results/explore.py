@@ -5,7 +5,7 @@ Reads the store and never simulates (re-simulation is :mod:`ccdmpc.study.resimul
 * ``front.csv`` - the non-dominated successful evaluations (all study objectives minimized),
   sorted by the objectives in study order, ties by key; ``index`` is the row number;
 * ``compromise.json`` - the row minimizing Eq. (4), ``J_tot = sum_i w_i J_i^m`` over the
-  study's objectives, by :func:`ccdmpc.objectives.objectives.total_objective` (the J_i carry
+  study's objectives, by :func:`ccdmpc.objectives.total_objective` (the J_i carry
   the internal normalizations of Eqs. 5-8; objectives outside the study weigh 0);
 * ``front_pairs.png`` (pairwise objectives) and ``front_parallel.png`` (free design
   variables by their bounds - controller choices by position in the choice list - then the
@@ -20,14 +20,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ccdmpc.objectives.objectives import ObjectiveSettings, total_objective
+from ccdmpc.objectives import metric_names, objective_names, total_objective
 from ccdmpc.problem import ProblemError, get_problem
 from ccdmpc.study.reader import StoreReader
 
-#: The objectives Eq. (4) combines.
-EQ4_OBJECTIVES = ("J_st", "J_sc", "J_en", "J_size")
-EXTRA_COLUMNS = (*EQ4_OBJECTIVES, "J_tot_m1", "J_tot_m4")
-FORMULA = "J_tot = sum_i w_i * J_i**m (Eq. 4; ccdmpc.objectives.objectives.total_objective)"
+FORMULA = "J_tot = sum_i w_i * J_i**m (Eq. 4; ccdmpc.objectives.total_objective)"
 
 
 class ExploreError(ValueError):
@@ -91,10 +88,10 @@ def load_front(store_path, study: str) -> Front:
 
 def parse_weights(texts, front: Front) -> dict[str, float]:
     """One weight per study objective (``["0.5,0.5"]`` or ``["0.5", "0.5"]``)."""
-    others = [o for o in front.objectives if o not in EQ4_OBJECTIVES]
+    others = [o for o in front.objectives if o not in objective_names()]
     if others:
         raise ExploreError(f"study {front.study!r} optimizes {others}: Eq. 4 combines only "
-                           f"{list(EQ4_OBJECTIVES)}")
+                           f"{list(objective_names())}")
     if not texts:
         return {o: front.default_weights[o] for o in front.objectives}
     items = [t for text in texts for t in str(text).split(",") if t.strip()]
@@ -124,10 +121,9 @@ def parse_m(text) -> int:
 
 def total(row: dict, weights: dict, m: int) -> float:
     """Eq. (4) of one store row over the weighted objectives (others weigh 0)."""
-    settings = ObjectiveSettings(**{f"w_{n[2:]}": float(weights.get(n, 0.0))
-                                    for n in EQ4_OBJECTIVES})
-    values = {n: float(row["metrics"][n]) if n in weights else 0.0 for n in EQ4_OBJECTIVES}
-    return total_objective(values, settings, m)
+    names = objective_names()
+    values = {n: float(row["metrics"][n]) if n in weights else 0.0 for n in names}
+    return total_objective(values, {n: float(weights.get(n, 0.0)) for n in names}, m)
 
 
 def compromise(front: Front, weights: dict, m: int) -> dict:
@@ -139,7 +135,7 @@ def compromise(front: Front, weights: dict, m: int) -> dict:
             "objectives": {o: row["metrics"][o] for o in front.objectives},
             "J_tot": totals[index], "weights": dict(weights), "m": m, "formula": FORMULA,
             "design": row["design"], "first_generation": row["generation"],
-            "other_metrics": {n: row["metrics"].get(n) for n in EXTRA_COLUMNS
+            "other_metrics": {n: row["metrics"].get(n) for n in metric_names()
                               if n not in front.objectives},
             "J_tot_by_index": totals, "front_size": len(front.rows),
             "successful_evaluations": len(front.evaluated)}
@@ -154,7 +150,7 @@ def design_names(front: Front) -> list[str]:
 def write_front_csv(front: Front, path: Path) -> Path:
     """``front.csv``: index, design variables, study objectives, other J's, generation, key."""
     names = design_names(front)
-    extra = [n for n in EXTRA_COLUMNS if n not in front.objectives]
+    extra = [n for n in metric_names() if n not in front.objectives]
     with Path(path).open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["index", *names, *front.objectives, *extra, "first_generation",

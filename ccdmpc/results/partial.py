@@ -11,9 +11,8 @@ import statistics
 from datetime import datetime, timedelta
 from pathlib import Path
 
+from ccdmpc.objectives import MINIMIZED_TOTAL, metric_names
 from ccdmpc.study.reader import StoreReader
-
-COLUMNS = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4")
 
 
 def partial_study_report(store: Path, study: str, out: Path) -> Path:
@@ -21,21 +20,23 @@ def partial_study_report(store: Path, study: str, out: Path) -> Path:
     with StoreReader(store) as reader:
         rows = reader.first_evaluations(study)
         info = reader.study(study)
+    columns = metric_names()
+    ranked = columns.index(MINIMIZED_TOTAL)
     records, stamps = [], []
     for row in rows:
         stamps.append((datetime.fromisoformat(row["created_at"]), row["wall_s"]))
         records.append((row["design"], row["status"], row["reason"],
-                        [row[c] for c in COLUMNS], row["metrics"] or {}, row["wall_s"]))
-    ok = [r for r in records if r[1] == "ok" and r[3][5] is not None]
-    ok.sort(key=lambda r: r[3][5])
+                        [row.get(c) for c in columns], row["metrics"] or {}, row["wall_s"]))
+    ok = [r for r in records if r[1] == "ok" and r[3][ranked] is not None]
+    ok.sort(key=lambda r: r[3][ranked])
     names = list(ok[0][0]["plant"]) if ok else []
     lines = [f"# Study `{study}`: the evaluations stored so far", "",
              f"From `{store}`: {len(records)} evaluations ({len(ok)} ok). The study runs in "
              "parts (`ccdmpc optimize ... --resume`); this table lists every stored evaluation, "
              "best J_tot (m = 4) first.", "", *_progress_lines(info, stamps), "",
-             "| # | " + " | ".join(names) + " | " + " | ".join(COLUMNS)
+             "| # | " + " | ".join(names) + " | " + " | ".join(columns)
              + " | mean error (mph) | wall (s) |",
-             "|" + "---|" * (len(names) + len(COLUMNS) + 3)]
+             "|" + "---|" * (len(names) + len(columns) + 3)]
     for k, (d, _, _, obj, m, wall) in enumerate(ok, start=1):
         values = " | ".join(f"{d['plant'][n]:.3g}" for n in names)
         objs = " | ".join(f"{v:.4g}" for v in obj)

@@ -22,10 +22,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ccdmpc.objectives import (  # noqa: E402
+    MINIMIZED_TOTAL,
+    metric_names,
+    objective,
+    objective_names,
+)
 from ccdmpc.problem import ProblemError, Reference, get_problem  # noqa: E402
 from ccdmpc.study.reader import (  # noqa: E402
     DESIGNS,
-    OBJECTIVES,
     TITLES,
     StoredStudy,
     best_designs,
@@ -97,11 +102,12 @@ def design_table(title: str, roles: tuple[str, ...], designs: dict, studies: dic
         row(f"{symbol} `{name}`" if symbol else f"`{name}`",
             lambda d, n=name: _fmt(d["design"]["controller"].get(n)),
             lambda p, k=k, known=bool(symbol): _fmt(p["phi"][k]) if known else "-")
-    for name in OBJECTIVES:
-        row(name, lambda d, n=name: _fmt(d["metrics"].get(n)), lambda p, n=name: _fmt(p[n]))
+    for name in objective_names():
+        row(name, lambda d, n=name: _fmt(d["metrics"].get(n)),
+            lambda p, n=name: _fmt(p.get(n)))
     row("J_tot (m = 1)", lambda d: _fmt(d["metrics"].get("J_tot_m1")),
         lambda p: _fmt(p["J_tot_m1"]))
-    row("J_tot (m = 4, minimized)", lambda d: _fmt(d["metrics"].get("J_tot_m4")),
+    row("J_tot (m = 4, minimized)", lambda d: _fmt(d["metrics"].get(MINIMIZED_TOTAL)),
         lambda p: "-")
     row("mean abs speed error [mph]",
         lambda d: _fmt(d["metrics"].get("mean_abs_speed_error_mph")), lambda p: _fmt(p["mph"]))
@@ -123,22 +129,21 @@ def design_table(title: str, roles: tuple[str, ...], designs: dict, studies: dic
 
 def reduction_table(designs: dict, reference: Reference | None) -> str:
     """Table 5: reductions against the initial design, ours and the published ones."""
-    heads = ("State tracking error", "State constraint violations", "Energy used",
-             "Heat exchanger size", "Total objective")
-    keys = (*OBJECTIVES, "J_tot_m1")
+    keys = (*objective_names(), "J_tot_m1")
+    heads = (*(objective(n).title for n in objective_names()), "Total objective")
     header = ["", *[f"{h} ({who})" for h in heads for who in ("ours", "paper")]]
     lines = ["**Table 5. Reductions in objective function values as compared to the best "
              "initial design (ours beside the paper's).**", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     initial = designs["initial"]
-    published = reference.reductions if reference is not None else {}
+    reference = reference or Reference()
     for role in ("plant_only", "sequential", "simultaneous"):
         cells = [TITLES[role]]
-        for k, key in enumerate(keys):
+        for key in keys:
             ours = "-"
             if initial is not None and designs[role] is not None:
                 ours = reduction(initial["metrics"].get(key), designs[role]["metrics"].get(key))
-            cells += [ours, published[role][k] if role in published else "-"]
+            cells += [ours, reference.reduction(role, key)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -146,7 +151,7 @@ def reduction_table(designs: dict, reference: Reference | None) -> str:
 def _weighted(row: dict | None, weights: dict) -> list[float] | None:
     if row is None:
         return None
-    return [weights[n] * float(row["metrics"].get(n) or 0.0) for n in OBJECTIVES]
+    return [weights[n] * float(row["metrics"].get(n) or 0.0) for n in objective_names()]
 
 
 def figure_total(designs: dict, reference: Reference | None, path: Path) -> Path:
@@ -172,7 +177,8 @@ def figure_total(designs: dict, reference: Reference | None, path: Path) -> Path
 def figure_spider(designs: dict, weights: dict, reference: Reference | None,
                   path: Path) -> Path:
     """Fig. 7(a): spider plot of the weighted objectives w_i J_i (ours | published)."""
-    angles = np.linspace(0, 2 * np.pi, len(OBJECTIVES), endpoint=False)
+    names = objective_names()
+    angles = np.linspace(0, 2 * np.pi, len(names), endpoint=False)
     closed = np.concatenate([angles, angles[:1]])
     published = reference.designs if reference is not None else {}
     panels = ("ours", "paper") if published else ("ours",)
@@ -184,14 +190,15 @@ def figure_spider(designs: dict, weights: dict, reference: Reference | None,
             if who == "ours":
                 values = _weighted(designs[d], weights)
             else:
-                values = ([reference.weights[n] * published[d][n] for n in OBJECTIVES]
-                          if d in published else None)
+                values = ([reference.weights[n] * published[d][n] for n in names]
+                          if d in published and all(n in published[d] for n in names)
+                          else None)
             if values is None:
                 continue
             v = np.array(values + values[:1])
             ax.plot(closed, v, lw=1.4, label=TITLES[d])
             ax.fill(closed, v, alpha=0.08)
-        ax.set_xticks(angles, [f"w·{n}" for n in OBJECTIVES], fontsize=8)
+        ax.set_xticks(angles, [f"w·{n}" for n in names], fontsize=8)
         ax.set_title(f"weighted objectives ({who})", fontsize=10)
     axes[-1].legend(loc="upper right", bbox_to_anchor=(1.45, 1.1), fontsize=8)
     fig.suptitle("Weighted individual objectives (Fig. 7a); the utopia point is the centre")
@@ -263,12 +270,11 @@ def front_csv(study: StoredStudy, path: Path) -> Path | None:
     names = [*front[0]["design"]["plant"], *front[0]["design"]["controller"]]
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow([*names, *OBJECTIVES, "J_tot_m1", "J_tot_m4", "key"])
+        writer.writerow([*names, *metric_names(), "key"])
         for r in front:
             values = {**r["design"]["plant"], **r["design"]["controller"]}
             writer.writerow([*(repr(values[n]) for n in names),
-                             *(r["metrics"].get(o) for o in (*OBJECTIVES, "J_tot_m1",
-                                                            "J_tot_m4")), r["key"]])
+                             *(r["metrics"].get(o) for o in metric_names()), r["key"]])
     return path
 
 

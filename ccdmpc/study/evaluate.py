@@ -14,7 +14,7 @@ from ccdmpc.model.graph_model import GraphModel
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives.settings import ObjectiveSettings
 from ccdmpc.problem import Problem, get_problem
 from ccdmpc.study.manifest import ManifestError
 

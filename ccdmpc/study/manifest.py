@@ -10,7 +10,7 @@ A simulation manifest::
     [design]                 # plant design variables by name (others: nominal)
     [controller]             # MPCSettings fields: dt_s, epsilon, tracking_weight, ...
     [plant]                  # PlantSettings fields: rtol, atol, max_step_s
-    [objectives]             # ObjectiveSettings fields
+    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>
     [limits]                 # ClosedLoopSettings fields except until_s
 """
 
@@ -26,7 +26,7 @@ from ccdmpc.closedloop.cycle import CycleError, DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives.settings import ObjectiveSettings
 
 
 class ManifestError(ValueError):
@@ -73,6 +73,20 @@ def settings_from_table(cls, table: dict, where: str, exclude: tuple[str, ...] =
         values[key] = typed(where, key, value, expected)
     try:
         return cls(**values)
+    except (ValueError, TypeError) as exc:
+        raise ManifestError(f"{where}: {exc}") from None
+
+
+def objective_settings_from_table(table: dict, where: str) -> ObjectiveSettings:
+    """:class:`ObjectiveSettings` from an ``[objectives]`` table (numbers only): the two
+    sample intervals and a ``w_<short name>`` weight per registered objective."""
+    keys = ObjectiveSettings.table_keys()
+    for key in table:
+        if key not in keys:
+            raise ManifestError(f"{where}: unknown key {key!r}; expected one of {sorted(keys)}")
+    try:
+        return ObjectiveSettings.from_table({k: typed(where, k, v, float)
+                                             for k, v in table.items()})
     except (ValueError, TypeError) as exc:
         raise ManifestError(f"{where}: {exc}") from None
 
@@ -178,7 +192,7 @@ def load_simulation_manifest(path: str | Path, cycle_override: str | None = None
         controller=settings_from_table(MPCSettings, data.get("controller", {}),
                                        f"{path}: [controller]"),
         plant=settings_from_table(PlantSettings, data.get("plant", {}), f"{path}: [plant]"),
-        objectives=settings_from_table(ObjectiveSettings, data.get("objectives", {}),
-                                       f"{path}: [objectives]"),
+        objectives=objective_settings_from_table(data.get("objectives", {}),
+                                                 f"{path}: [objectives]"),
         limits=limits,
     )

@@ -31,7 +31,9 @@ from pathlib import Path
 
 from ccdmpc.design.problem import CoDesignProblem, Outcome, build_algorithm
 from ccdmpc.design.space import DesignPoint, DesignSpace
+from ccdmpc.objectives import minimized_objective
 from ccdmpc.study import versions
+from ccdmpc.study.best_design import best_design, best_of
 from ccdmpc.study.executors import ExecutionError, make_executor
 from ccdmpc.study.manifest import ManifestError
 from ccdmpc.study.store import Store, StoreError
@@ -54,16 +56,6 @@ class StudySummary:
     n_from_store: int
     n_failed: int
     elapsed_s: float
-
-
-def best_of(rows: list[dict], objective: str) -> dict | None:
-    """The ok row with the lowest ``objective`` (first one on ties), or None."""
-    best, best_value = None, math.inf
-    for row in rows:
-        value = (row.get("metrics") or {}).get(objective)
-        if row["status"] == "ok" and isinstance(value, (int, float)) and value < best_value:
-            best, best_value = row, value
-    return best
 
 
 def resolve_from_study(manifest: StudyManifest, store_path: Path, model_version: str) -> dict:
@@ -91,7 +83,7 @@ def resolve_from_study(manifest: StudyManifest, store_path: Path, model_version:
         if len(other["objectives"]) != 1:
             raise ManifestError(f"{where}: study {ref.study!r} has several objectives "
                                 f"({other['objectives']}); it has no single best design")
-        best = best_of(store.members(ref.study), other["objectives"][0])
+        best = best_design(store.members(ref.study), other["objectives"])
     finally:
         store.close()
     if best is None:
@@ -312,17 +304,15 @@ def _optimize(manifest, space, store, executor, model_v, code_v, settings_hash, 
         gen = evaluator.generation
         opt_keys = [evaluator.key(space.decode(x)) for x in algorithm.opt.get("X")]
         rows = [evaluator.rows[k] for _, _, k in evaluator.members]
-        best = best_of(rows, a.objectives[0]) if len(a.objectives) == 1 else best_of(
-            rows, "J_tot_m4")
-        best_value = best["metrics"][a.objectives[0] if len(a.objectives) == 1
-                                     else "J_tot_m4"] if best else None
+        label = minimized_objective(a.objectives)
+        best = best_design(rows, a.objectives)
+        best_value = best["metrics"][label] if best else None
         if evaluator.n_simulated > simulated_before:
             gen_times.append(time.monotonic() - t_gen)
         left = a.n_gen - gen
         eta = (sum(gen_times) / len(gen_times) * left) if gen_times else (
             0.0 if left == 0 else None)
         elapsed = time.monotonic() - t_start
-        label = a.objectives[0] if len(a.objectives) == 1 else "J_tot_m4"
         record = {
             "n_generations": a.n_gen, "n_evaluations": evaluator.n_evaluations,
             "n_planned": a.pop_size * a.n_gen, "n_simulated": evaluator.n_simulated,
@@ -348,8 +338,8 @@ def _optimize(manifest, space, store, executor, model_v, code_v, settings_hash, 
                   f"{format_duration(time.monotonic() - t_start)}  remaining ~"
                   f"{format_duration(eta)}", file=out, flush=True)
     rows = [evaluator.rows[k] for _, _, k in evaluator.members]
-    objective = a.objectives[0] if len(a.objectives) == 1 else "J_tot_m4"
-    best = best_of(rows, objective)
+    objective = minimized_objective(a.objectives)
+    best = best_design(rows, a.objectives)
     opt_keys = [evaluator.key(space.decode(x)) for x in algorithm.opt.get("X")]
     result = {"best_key": best["key"] if best else None, "best_objective": objective,
               "best_value": best["metrics"][objective] if best else None,

@@ -8,17 +8,18 @@ picks the four designs of the co-design comparison (Sec. VI):
 * **initial** - best design of generation 1 of the plant-only study;
 * **plant_only**, **sequential**, **simultaneous** - best design of each study.
 
-"Best" is the lowest value of the objective the study minimized (``J_tot_m4`` for a GA over
-several objectives).
+"Best" is the lowest value of the metric that ranks the study's designs
+(:func:`ccdmpc.objectives.minimized_objective`: its objective, or ``J_tot_m4`` for a study
+over several objectives).
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives import objectives
+from ccdmpc.study.best_design import best_design
 from ccdmpc.study.store import Store
 
 #: The studies of a co-design comparison, by role (CLI options name them).
@@ -28,8 +29,6 @@ DESIGNS = ("initial", "plant_only", "sequential", "simultaneous")
 #: How tables and figures name each design.
 TITLES = {"initial": "Initial design", "plant_only": "Optimized plant",
           "sequential": "Sequential CCD-MPC", "simultaneous": "Simultaneous CCD-MPC"}
-#: The objectives of Eq. (4).
-OBJECTIVES = ("J_st", "J_sc", "J_en", "J_size")
 
 
 class StoreReader:
@@ -89,15 +88,14 @@ class StoredStudy:
         self.record = reader.study(name)
         self.members = reader.members(name) if self.record else []
         self.objectives = self.record["objectives"] if self.record else []
-        defaults = ObjectiveSettings()
         table = {}
         if self.record:
             try:
                 table = tomllib.loads(self.record["manifest_text"]).get("objectives", {})
             except tomllib.TOMLDecodeError:
                 table = {}
-        self.weights = {n: float(table.get(f"w_{n[2:]}", getattr(defaults, f"w_{n[2:]}")))
-                        for n in OBJECTIVES}
+        self.weights = {o.name: float(table.get(o.weight_key, o.default_weight))
+                        for o in objectives()}
 
     @property
     def exists(self) -> bool:
@@ -107,14 +105,9 @@ class StoredStudy:
         """Lowest minimized objective among ok members (of one generation if given)."""
         if not self.exists:
             return None
-        objective = self.objectives[0] if len(self.objectives) == 1 else "J_tot_m4"
-        best, best_value = None, math.inf
-        for row in self.members:
-            if generation is not None and row["generation"] != generation:
-                continue
-            value = row["metrics"].get(objective)
-            if row["status"] == "ok" and isinstance(value, (int, float)) and value < best_value:
-                best, best_value = row, value
+        best = best_design((r for r in self.members
+                            if generation is None or r["generation"] == generation),
+                           self.objectives)
         if best is not None:
             first = min(r["generation"] for r in self.members if r["key"] == best["key"])
             best = {**best, "first_generation": first}

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from ccdmpc.objectives import TOTALS
 from ccdmpc.study.evaluate import composed_problem, evaluate_design
 from ccdmpc.study.figures import plot_run
 from ccdmpc.study.manifest import ManifestError
@@ -103,7 +104,7 @@ def run(plan: Resimulation, out, log=print) -> list[Path]:
     folder = result.save(Path(out) / f"resimulated_{plan.index}")
     written = [folder / "metrics.json", folder / "trajectories.csv", folder / "inputs.csv"]
     changed = _differences(row["metrics"], result.metrics,
-                           (*plan.objectives, "J_tot_m1", "J_tot_m4"))
+                           (*plan.objectives, *TOTALS))
     if result.status != row["status"] or changed:
         log(f"note: the re-simulation differs from the stored evaluation (evaluation version "
             f"{row['code_version']} -> now): status {row['status']} -> {result.status}; "

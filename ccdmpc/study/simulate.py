@@ -8,19 +8,20 @@ from tqdm import tqdm
 
 from ccdmpc.closedloop.loop import run_closed_loop
 from ccdmpc.closedloop.record import ClosedLoopResult
+from ccdmpc.objectives import metric_names
 from ccdmpc.study.evaluate import composed_problem, problem_model
 from ccdmpc.study.figures import plot_run
 from ccdmpc.study.manifest import load_simulation_manifest
 
-SUMMARY_KEYS = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4",
-                "mean_abs_speed_error_mph", "mpc_calls", "mpc_failures", "mpc_compiles",
-                "wall_s", "linearize_s", "mpc_wall_s", "plant_s")
+#: What the summary prints after the objectives and their totals (:func:`metric_names`).
+RUN_SUMMARY_KEYS = ("mean_abs_speed_error_mph", "mpc_calls", "mpc_failures", "mpc_compiles",
+                    "wall_s", "linearize_s", "mpc_wall_s", "plant_s")
 
 
 def summary_table(result: ClosedLoopResult) -> str:
     """A plain-text summary of a run's metrics."""
     lines = [f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")]
-    for key in SUMMARY_KEYS:
+    for key in (*metric_names(), *RUN_SUMMARY_KEYS):
         value = result.metrics.get(key)
         if value is None:
             continue

@@ -25,7 +25,9 @@ Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
     version,
     settings hash, design JSON (plant values in the model's declaration order, then the
     controller values), status, failure reason,
-    J_st/J_sc/J_en/J_size/J_tot_m1/J_tot_m4 columns, every metric as JSON, timings JSON,
+    a REAL column per objective metric (:func:`ccdmpc.objectives.metric_names`: J_st, J_sc,
+    J_en, J_size, J_tot_m1, J_tot_m4; a store opened for writing gets a column for an
+    objective registered since), every metric as JSON, timings JSON,
     wall time, worker, and which study/session simulated it first.
 ``study_members``
     ``(study, generation, position) -> evaluation key``: every individual pymoo evaluated,
@@ -56,9 +58,10 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
+from ccdmpc.objectives import metric_names
+
 SCHEMA_VERSION = 1
 BUSY_TIMEOUT_MS = 60_000
-OBJECTIVE_COLUMNS = ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4")
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -89,7 +92,7 @@ CREATE TABLE evaluations (
     design TEXT NOT NULL,
     status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
     reason TEXT NOT NULL,
-    J_st REAL, J_sc REAL, J_en REAL, J_size REAL, J_tot_m1 REAL, J_tot_m4 REAL,
+    {objective_columns},
     metrics TEXT NOT NULL,
     timings TEXT NOT NULL,
     wall_s REAL NOT NULL,
@@ -159,6 +162,12 @@ PROGRESS_FIELDS = ("n_generations", "n_evaluations", "n_planned", "n_simulated",
                    "elapsed_s", "rate_per_hour", "remaining_s")
 
 
+def _schema() -> str:
+    """:data:`_SCHEMA` with a REAL column per objective metric."""
+    return _SCHEMA.replace("{objective_columns}",
+                           ", ".join(f"{name} REAL" for name in metric_names()))
+
+
 class StoreError(ValueError):
     """The store cannot be used as asked (wrong schema, version mismatch, study clash)."""
 
@@ -213,6 +222,7 @@ class Store:
             db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
             store._check_schema(create=True)
             db.executescript("BEGIN IMMEDIATE;" + _PROGRESS_SCHEMA + "COMMIT;")
+            store._add_objective_columns()
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = FULL")
             db.execute("PRAGMA foreign_keys = ON")
@@ -251,7 +261,7 @@ class Store:
             meta = "".join(f"INSERT OR IGNORE INTO meta VALUES ('{k}', '{v}');" for k, v in (
                 ("schema_version", SCHEMA_VERSION), ("created_at", now()),
                 ("ccdmpc_version", _package_version())))
-            schema = _SCHEMA.replace("CREATE TABLE ", "CREATE TABLE IF NOT EXISTS ").replace(
+            schema = _schema().replace("CREATE TABLE ", "CREATE TABLE IF NOT EXISTS ").replace(
                 "CREATE INDEX ", "CREATE INDEX IF NOT EXISTS ")
             self.db.executescript("BEGIN IMMEDIATE;" + schema + meta + "COMMIT;")
             tables = {"meta"}
@@ -262,6 +272,17 @@ class Store:
         if found != str(SCHEMA_VERSION):
             raise StoreError(f"{self.path}: store schema version {found}, this ccdmpc uses "
                              f"{SCHEMA_VERSION}; stores are never mixed: use another --store")
+
+    def _add_objective_columns(self) -> None:
+        """Give ``evaluations`` a column for every objective metric it lacks."""
+        have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
+        missing = [name for name in metric_names() if name not in have]
+        if missing:
+            with self.transaction():
+                have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
+                for name in missing:
+                    if name not in have:  # another process may have added it meanwhile
+                        self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {name} REAL")
 
     def close(self) -> None:
         """Close the connection."""
@@ -400,16 +421,17 @@ class Store:
         metrics = payload.get("metrics") or {}
         timings = {k: v for k, v in metrics.items()
                    if k.endswith("_s") and k != "simulated_s" and isinstance(v, (int, float))}
+        columns = metric_names()
         with self.transaction():
             cur = self.db.execute(
                 "INSERT INTO evaluations (key, problem, model_version, code_version, "
-                "settings_hash, design, status, reason, J_st, J_sc, J_en, J_size, J_tot_m1, "
-                "J_tot_m4, metrics, timings, wall_s, worker, study, session, created_at) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                f"settings_hash, design, status, reason, {', '.join(columns)}, "
+                "metrics, timings, wall_s, worker, study, session, created_at) "
+                f"VALUES ({', '.join('?' * (len(columns) + 15))}) "
                 "ON CONFLICT(key) DO NOTHING",
                 (key, problem, model_version, code_version, settings_hash,
                  json.dumps(design), payload["status"], payload["reason"],
-                 *(_num(metrics.get(c)) for c in OBJECTIVE_COLUMNS),
+                 *(_num(metrics.get(c)) for c in columns),
                  json.dumps(metrics, sort_keys=True), json.dumps(timings, sort_keys=True),
                  float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), study,
                  session, now()))

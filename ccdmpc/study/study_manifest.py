@@ -9,7 +9,7 @@
     [run]                    # as in a simulation manifest: problem, cycle, until_s
     [controller]             # MPCSettings fields except the design variables
     [plant]                  # PlantSettings fields
-    [objectives]             # ObjectiveSettings fields
+    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>
 
     [algorithm]
     name = "ga"              # "ga" | "nsga2"
@@ -49,15 +49,16 @@ from pathlib import Path
 
 from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
-from ccdmpc.design.problem import ALGORITHMS, OBJECTIVE_NAMES
+from ccdmpc.design.problem import ALGORITHMS
 from ccdmpc.design.space import ChoiceVariable, RealVariable
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives import ObjectiveSettings, minimizable_metrics
 from ccdmpc.study.executors import BACKENDS
 from ccdmpc.study.manifest import (
     ManifestError,
     check_sections,
+    objective_settings_from_table,
     parse_run_table,
     read_toml,
     settings_from_table,
@@ -190,11 +191,11 @@ def parse_algorithm(table: dict, path: Path) -> AlgorithmSettings:
         objectives = ("J_tot_m4",)
     else:
         raise ManifestError(f"{where} missing key 'objectives' (nsga2 needs a list of two or "
-                            f"more of {list(OBJECTIVE_NAMES)})")
+                            f"more of {list(minimizable_metrics())})")
     for objective in objectives:
-        if objective not in OBJECTIVE_NAMES:
+        if objective not in minimizable_metrics():
             raise ManifestError(f"{where} objectives: unknown objective {objective!r}; "
-                                f"expected names among {list(OBJECTIVE_NAMES)}")
+                                f"expected names among {list(minimizable_metrics())}")
     if name == "ga" and len(objectives) != 1:
         raise ManifestError(f"{where} objectives: ga minimizes exactly one objective, got "
                             f"{list(objectives)} (use nsga2 for several)")
@@ -321,8 +322,8 @@ def load_study_manifest(path: str | Path) -> StudyManifest:
                                 "set it under [variables] (free or fixed)")
     controller = settings_from_table(MPCSettings, controller_table, f"{path}: [controller]")
     plant = settings_from_table(PlantSettings, data.get("plant", {}), f"{path}: [plant]")
-    objectives = settings_from_table(ObjectiveSettings, data.get("objectives", {}),
-                                     f"{path}: [objectives]")
+    objectives = objective_settings_from_table(data.get("objectives", {}),
+                                               f"{path}: [objectives]")
     algorithm = parse_algorithm(data["algorithm"], path)
     execution, limit_values = parse_execution(data.get("execution", {}), path)
     limits = ClosedLoopSettings(until_s=run.get("until_s"), **limit_values)

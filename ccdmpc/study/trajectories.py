@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.study.evaluate import composed_problem, evaluate_design
 from ccdmpc.study.figures import plot_runs
 from ccdmpc.study.manifest import ManifestError
@@ -44,10 +45,10 @@ def write_trajectories(store_path, out, names: dict | None = None, log=print) ->
         result = evaluate_design(manifest.problem, row["design"]["plant"], manifest.cycle,
                                  controller, manifest.plant, manifest.objectives,
                                  manifest.limits)
-        stored = row["metrics"].get("J_tot_m4")
-        again = result.metrics.get("J_tot_m4")
+        stored = row["metrics"].get(MINIMIZED_TOTAL)
+        again = result.metrics.get(MINIMIZED_TOTAL)
         if stored != again:
-            log(f"note: {role} re-simulated J_tot_m4 = {again} differs from the stored "
+            log(f"note: {role} re-simulated {MINIMIZED_TOTAL} = {again} differs from the stored "
                 f"{stored} (evaluation version {record['code_version']} -> now)")
         written.append(result.save(out / "trajectories" / role) / "trajectories.csv")
         runs[role] = result

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ccdmpc.objectives import metric_names
 from ccdmpc.problem import Reference, get_problem
 from ccdmpc.study.manifest import load_simulation_manifest
 from ccdmpc.study.simulate import simulate_manifest
@@ -56,8 +57,8 @@ def write_validation_report(out_root: Path, metrics: dict, manifest: Path,
     for name, value in metrics.get("max_violation", {}).items():
         paper = published.get("max_violation", {}).get(name, reference.validation_other_bounds)
         lines.append(f"| max violation: {name} | {paper} | {_fmt(value)} |")
-    for key in ("J_st", "J_sc", "J_en", "J_size", "J_tot_m1", "J_tot_m4", "mpc_calls",
-                "mpc_failures", "mpc_compiles", "prediction_dynamic_states"):
+    for key in (*metric_names(), "mpc_calls", "mpc_failures", "mpc_compiles",
+                "prediction_dynamic_states"):
         lines.append(f"| {key} | - | {_fmt(metrics.get(key))} |")
     lines += ["", *audit_table(metrics.get("energy_audit", {})),
               "", *prediction_table(metrics.get("prediction_check", {})),

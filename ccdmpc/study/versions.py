@@ -104,7 +104,10 @@ def _n_arguments(function) -> int:
 def canonical(value):
     """A JSON-able, deterministic picture of a declaration object's content."""
     from ccdmpc.graph.nonlinear import Nonlinear
+    from ccdmpc.objectives.settings import ObjectiveSettings
 
+    if isinstance(value, ObjectiveSettings):  # as its manifest table: w_st, w_sc, ...
+        return canonical(value.table())
     if isinstance(value, Nonlinear):
         n = len(value.arguments)
         return {"nonlinear": value.name, "arguments": list(value.arguments),

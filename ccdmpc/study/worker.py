@@ -19,7 +19,7 @@ from ccdmpc.closedloop.loop import ClosedLoopSettings
 from ccdmpc.closedloop.record import jsonable
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives.settings import ObjectiveSettings
 from ccdmpc.study.evaluate import evaluate_design
 from ccdmpc.study.versions import evaluation_version, model_version
 
