@@ -21,6 +21,7 @@ from pathlib import Path
 from ccdmpc.objectives import objectives
 from ccdmpc.study.best_design import best_design
 from ccdmpc.study.store import Store
+from ccdmpc.study.store_queries import StoreQueries
 
 #: The studies of a co-design comparison, by role (CLI options name them).
 ROLES = ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj")
@@ -31,15 +32,17 @@ TITLES = {"initial": "Initial design", "plant_only": "Optimized plant",
           "sequential": "Sequential CCD-MPC", "simultaneous": "Simultaneous CCD-MPC"}
 
 
-class StoreReader:
+class StoreReader(StoreQueries):
     """A read-only connection to a store file (raises :class:`StoreError` if it is none).
 
-    Use as a context manager, or call :meth:`close`.
+    Use as a context manager, or call :meth:`close`. The queries are those of
+    :class:`~ccdmpc.study.store_queries.StoreQueries`.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._store = Store.open_readonly(path)
+        self.db = self._store.db
 
     def __enter__(self) -> StoreReader:
         return self
@@ -50,30 +53,6 @@ class StoreReader:
     def close(self) -> None:
         """Close the connection."""
         self._store.close()
-
-    def study(self, name: str) -> dict | None:
-        """The study row (JSON columns decoded), or None."""
-        return self._store.study(name)
-
-    def study_names(self) -> list[str]:
-        """Names of all studies, oldest first."""
-        return self._store.study_names()
-
-    def members(self, study: str) -> list[dict]:
-        """Every individual of a study with its evaluation, in (generation, position) order."""
-        return self._store.members(study)
-
-    def generations(self, study: str) -> list[dict]:
-        """Generation records of a study."""
-        return self._store.generations(study)
-
-    def sessions(self, study: str) -> list[dict]:
-        """Sessions of a study, oldest first."""
-        return self._store.sessions(study)
-
-    def first_evaluations(self, study: str) -> list[dict]:
-        """The evaluations ``study`` simulated first, oldest first."""
-        return self._store.first_evaluations(study)
 
     def stored_study(self, name: str) -> StoredStudy:
         """What reports need of study ``name`` (which may be absent)."""

@@ -10,175 +10,35 @@ store) are safe too: WAL lets readers work during a write, writes take the lock 
 (``BEGIN IMMEDIATE``) and wait for each other (busy timeout), and the cache rows are
 content-addressed (same key, same numbers), so a race can only store a row once.
 
-Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
--------------------------------------------------------------------------------
-``meta(key, value)``
-    ``schema_version``, ``created_at``, ``ccdmpc_version``.
-``studies``
-    One row per study name: problem, algorithm, objectives, the study *definition* (JSON of
-    everything that fixes its result: settings hash, algorithm, seed, variables and fixed
-    values), model version, evaluation version (column ``code_version``), settings hash,
-    the manifest path and text, status (``running``/``finished``), owner (``host:pid``),
-    times, and the result JSON.
-``evaluations``
-    The evaluation cache, one row per evaluation key: problem, model version, evaluation
-    version,
-    settings hash, design JSON (plant values in the model's declaration order, then the
-    controller values), status, failure reason,
-    a REAL column per objective metric (:func:`ccdmpc.objectives.metric_names`: J_st, J_sc,
-    J_en, J_size, J_tot_m1, J_tot_m4; a store opened for writing gets a column for an
-    objective registered since), every metric as JSON, timings JSON,
-    wall time, worker, and which study/session simulated it first.
-``study_members``
-    ``(study, generation, position) -> evaluation key``: every individual pymoo evaluated,
-    in population order (a design served from the cache is a member like any other).
-``generations``
-    Per study and generation: cumulative evaluations, best key and value, the keys of
-    pymoo's optimum (the non-dominated front for NSGA-II), elapsed time.
-``sessions``
-    Each ``ccdmpc optimize`` invocation: pid, host, backend, workers, resumed or not,
-    simulated and from-store counts, outcome.
-``progress``
-    Per study, session and generation, written as each generation finishes: evaluations
-    done so far and planned, simulated and served from the store by the session, failed so
-    far, the best objective value so far, the session's elapsed time, rate (simulated
-    evaluations per hour) and the estimated time left (what ``ccdmpc status`` prints). Added
-    to older stores of the same schema version when they are opened for writing.
+The tables are described in :mod:`ccdmpc.study.store_schema`; the read queries are
+:class:`ccdmpc.study.store_queries.StoreQueries`.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import sqlite3
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from contextlib import contextmanager
-from datetime import UTC, datetime
 from pathlib import Path
 
 from ccdmpc.objectives import metric_names
+from ccdmpc.study.store_queries import StoreQueries
+from ccdmpc.study.store_schema import (
+    BUSY_TIMEOUT_MS,
+    PROGRESS_FIELDS,
+    PROGRESS_SCHEMA,
+    SCHEMA_VERSION,
+    StoreError,
+    finite_or_none,
+    now,
+    package_version,
+    schema_sql,
+)
 
-SCHEMA_VERSION = 1
-BUSY_TIMEOUT_MS = 60_000
-
-_SCHEMA = """
-CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE studies (
-    name TEXT PRIMARY KEY,
-    problem TEXT NOT NULL,
-    algorithm TEXT NOT NULL,
-    objectives TEXT NOT NULL,
-    definition TEXT NOT NULL,
-    model_version TEXT NOT NULL,
-    code_version TEXT NOT NULL,
-    settings_hash TEXT NOT NULL,
-    manifest_path TEXT NOT NULL,
-    manifest_text TEXT NOT NULL,
-    status TEXT NOT NULL CHECK (status IN ('running', 'finished')),
-    owner TEXT,
-    created_at TEXT NOT NULL,
-    updated_at TEXT NOT NULL,
-    finished_at TEXT,
-    result TEXT
-);
-CREATE TABLE evaluations (
-    key TEXT PRIMARY KEY,
-    problem TEXT NOT NULL,
-    model_version TEXT NOT NULL,
-    code_version TEXT NOT NULL,
-    settings_hash TEXT NOT NULL,
-    design TEXT NOT NULL,
-    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
-    reason TEXT NOT NULL,
-    {objective_columns},
-    metrics TEXT NOT NULL,
-    timings TEXT NOT NULL,
-    wall_s REAL NOT NULL,
-    worker TEXT NOT NULL,
-    study TEXT NOT NULL,
-    session INTEGER NOT NULL,
-    created_at TEXT NOT NULL
-);
-CREATE TABLE study_members (
-    study TEXT NOT NULL REFERENCES studies(name),
-    generation INTEGER NOT NULL,
-    position INTEGER NOT NULL,
-    key TEXT NOT NULL REFERENCES evaluations(key),
-    PRIMARY KEY (study, generation, position)
-);
-CREATE TABLE generations (
-    study TEXT NOT NULL REFERENCES studies(name),
-    generation INTEGER NOT NULL,
-    n_evaluations INTEGER NOT NULL,
-    best_key TEXT,
-    best_value REAL,
-    optimum TEXT NOT NULL,
-    elapsed_s REAL NOT NULL,
-    finished_at TEXT NOT NULL,
-    PRIMARY KEY (study, generation)
-);
-CREATE TABLE sessions (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    study TEXT NOT NULL,
-    pid INTEGER NOT NULL,
-    host TEXT NOT NULL,
-    backend TEXT NOT NULL,
-    workers INTEGER NOT NULL,
-    resumed INTEGER NOT NULL,
-    started_at TEXT NOT NULL,
-    ended_at TEXT,
-    n_simulated INTEGER NOT NULL DEFAULT 0,
-    n_from_store INTEGER NOT NULL DEFAULT 0,
-    outcome TEXT
-);
-CREATE INDEX evaluations_by_study ON evaluations(study);
-"""
-_PROGRESS_SCHEMA = """
-CREATE TABLE IF NOT EXISTS progress (
-    study TEXT NOT NULL REFERENCES studies(name),
-    session INTEGER NOT NULL,
-    generation INTEGER NOT NULL,
-    n_generations INTEGER NOT NULL,
-    n_evaluations INTEGER NOT NULL,
-    n_planned INTEGER NOT NULL,
-    n_simulated INTEGER NOT NULL,
-    n_from_store INTEGER NOT NULL,
-    n_failed INTEGER NOT NULL,
-    best_objective TEXT,
-    best_key TEXT,
-    best_value REAL,
-    elapsed_s REAL NOT NULL,
-    rate_per_hour REAL,
-    remaining_s REAL,
-    finished_at TEXT NOT NULL,
-    PRIMARY KEY (study, session, generation)
-);
-"""
-#: Columns of a progress record (``Store.record_generation(progress=...)``).
-PROGRESS_FIELDS = ("n_generations", "n_evaluations", "n_planned", "n_simulated",
-                   "n_from_store", "n_failed", "best_objective", "best_key", "best_value",
-                   "elapsed_s", "rate_per_hour", "remaining_s")
-
-
-def _schema() -> str:
-    """:data:`_SCHEMA` with a REAL column per objective metric."""
-    return _SCHEMA.replace("{objective_columns}",
-                           ", ".join(f"{name} REAL" for name in metric_names()))
-
-
-class StoreError(ValueError):
-    """The store cannot be used as asked (wrong schema, version mismatch, study clash)."""
-
-
-def now() -> str:
-    """UTC time stamp."""
-    return datetime.now(UTC).isoformat(timespec="seconds")
-
-
-def _num(value):
-    return value if isinstance(value, (int, float)) and math.isfinite(value) else None
+__all__ = ["SCHEMA_VERSION", "Store", "StoreError", "mismatches", "owner_id", "process_alive"]
 
 
 def process_alive(pid: int) -> bool:
@@ -197,7 +57,7 @@ def owner_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-class Store:
+class Store(StoreQueries):
     """A connection to one store file (see the module docstring)."""
 
     def __init__(self, path: Path, connection: sqlite3.Connection, readonly: bool) -> None:
@@ -205,7 +65,6 @@ class Store:
         self.db = connection
         self.readonly = readonly
 
-    # -- opening ----------------------------------------------------------------------
     @classmethod
     def open(cls, path: str | Path) -> Store:
         """Open (creating it if needed) a store for writing."""
@@ -221,7 +80,7 @@ class Store:
         try:
             db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
             store._check_schema(create=True)
-            db.executescript("BEGIN IMMEDIATE;" + _PROGRESS_SCHEMA + "COMMIT;")
+            db.executescript("BEGIN IMMEDIATE;" + PROGRESS_SCHEMA + "COMMIT;")
             store._add_objective_columns()
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = FULL")
@@ -260,8 +119,8 @@ class Store:
             # two processes creating the same store harmless
             meta = "".join(f"INSERT OR IGNORE INTO meta VALUES ('{k}', '{v}');" for k, v in (
                 ("schema_version", SCHEMA_VERSION), ("created_at", now()),
-                ("ccdmpc_version", _package_version())))
-            schema = _schema().replace("CREATE TABLE ", "CREATE TABLE IF NOT EXISTS ").replace(
+                ("ccdmpc_version", package_version())))
+            schema = schema_sql().replace("CREATE TABLE ", "CREATE TABLE IF NOT EXISTS ").replace(
                 "CREATE INDEX ", "CREATE INDEX IF NOT EXISTS ")
             self.db.executescript("BEGIN IMMEDIATE;" + schema + meta + "COMMIT;")
             tables = {"meta"}
@@ -298,23 +157,6 @@ class Store:
             self.db.execute("ROLLBACK")
             raise
         self.db.execute("COMMIT")
-
-    # -- studies ----------------------------------------------------------------------
-    def study(self, name: str) -> dict | None:
-        """The study row as a dict (JSON columns decoded), or None."""
-        cur = self.db.execute("SELECT * FROM studies WHERE name = ?", (name,))
-        row = cur.fetchone()
-        if row is None:
-            return None
-        out = dict(zip([c[0] for c in cur.description], row, strict=True))
-        for key in ("objectives", "definition", "result"):
-            if out.get(key) is not None:
-                out[key] = json.loads(out[key])
-        return out
-
-    def study_names(self) -> list[str]:
-        """Names of all studies."""
-        return [r[0] for r in self.db.execute("SELECT name FROM studies ORDER BY created_at")]
 
     def begin_study(self, record: Mapping, resume: bool) -> bool:
         """Create the study, or check that it may be resumed; returns True if it existed.
@@ -371,7 +213,6 @@ class Store:
             self.db.execute("UPDATE studies SET owner = NULL, updated_at = ? WHERE name = ? "
                             "AND owner = ?", (now(), name, owner_id()))
 
-    # -- sessions ---------------------------------------------------------------------
     def start_session(self, study: str, backend: str, workers: int, resumed: bool) -> int:
         """Record one invocation; returns its id."""
         with self.transaction():
@@ -395,22 +236,6 @@ class Store:
             self.db.execute("UPDATE sessions SET ended_at = ?, outcome = ? WHERE id = ?",
                             (now(), outcome, session))
 
-    def sessions(self, study: str) -> list[dict]:
-        """Sessions of a study, oldest first."""
-        return self._dicts("SELECT * FROM sessions WHERE study = ? ORDER BY id", (study,))
-
-    # -- evaluations ------------------------------------------------------------------
-    def evaluations(self, keys: Iterable[str]) -> dict[str, dict]:
-        """Stored evaluations by key (missing keys are absent)."""
-        keys = list(dict.fromkeys(keys))
-        out: dict[str, dict] = {}
-        for start in range(0, len(keys), 500):
-            chunk = keys[start:start + 500]
-            marks = ",".join("?" * len(chunk))
-            for row in self._dicts(f"SELECT * FROM evaluations WHERE key IN ({marks})", chunk):
-                out[row["key"]] = row
-        return out
-
     def add_evaluation(self, *, key: str, problem: str, model_version: str, code_version: str,
                        settings_hash: str, design: Mapping, payload: Mapping, study: str,
                        session: int) -> bool:
@@ -431,7 +256,7 @@ class Store:
                 "ON CONFLICT(key) DO NOTHING",
                 (key, problem, model_version, code_version, settings_hash,
                  json.dumps(design), payload["status"], payload["reason"],
-                 *(_num(metrics.get(c)) for c in columns),
+                 *(finite_or_none(metrics.get(c)) for c in columns),
                  json.dumps(metrics, sort_keys=True), json.dumps(timings, sort_keys=True),
                  float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), study,
                  session, now()))
@@ -440,7 +265,6 @@ class Store:
                             (session,))
             return cur.rowcount == 1
 
-    # -- members and generations ------------------------------------------------------
     def add_members(self, study: str, generation: int, keys: list[str]) -> None:
         """Record a generation's individuals in population order (a replay must agree)."""
         with self.transaction():
@@ -468,7 +292,7 @@ class Store:
         with self.transaction():
             if progress is not None and session is not None:
                 values = [progress.get(k) for k in PROGRESS_FIELDS]
-                values = [_num(v) if isinstance(v, float) else v for v in values]
+                values = [finite_or_none(v) if isinstance(v, float) else v for v in values]
                 self.db.execute(
                     f"INSERT OR REPLACE INTO progress (study, session, generation, "
                     f"{', '.join(PROGRESS_FIELDS)}, finished_at) VALUES "
@@ -482,51 +306,8 @@ class Store:
                                      "the replayed optimum differs from the stored one")
                 return
             self.db.execute("INSERT INTO generations VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                            (study, generation, n_evaluations, best_key, _num(best_value),
+                            (study, generation, n_evaluations, best_key, finite_or_none(best_value),
                              json.dumps(list(optimum)), elapsed_s, now()))
-
-    def progress(self, study: str) -> list[dict]:
-        """Progress records of a study, oldest session and generation first (empty for a
-        store made before the table existed)."""
-        tables = {r[0] for r in self.db.execute(
-            "SELECT name FROM sqlite_master WHERE type = 'table'")}
-        if "progress" not in tables:
-            return []
-        return self._dicts("SELECT * FROM progress WHERE study = ? ORDER BY session, "
-                           "generation", (study,))
-
-    def first_evaluations(self, study: str) -> list[dict]:
-        """The evaluations ``study`` simulated first (not those it took from the store),
-        oldest first."""
-        return self._dicts("SELECT * FROM evaluations WHERE study = ? ORDER BY created_at",
-                           (study,))
-
-    def members(self, study: str) -> list[dict]:
-        """Every individual of a study with its evaluation, in (generation, position) order."""
-        rows = self._dicts(
-            "SELECT m.generation, m.position, e.* FROM study_members m JOIN evaluations e "
-            "ON e.key = m.key WHERE m.study = ? ORDER BY m.generation, m.position", (study,))
-        return rows
-
-    def generations(self, study: str) -> list[dict]:
-        """Generation records of a study."""
-        rows = self._dicts("SELECT * FROM generations WHERE study = ? ORDER BY generation",
-                           (study,))
-        for row in rows:
-            row["optimum"] = json.loads(row["optimum"])
-        return rows
-
-    def _dicts(self, sql: str, params=()) -> list[dict]:
-        cur = self.db.execute(sql, tuple(params))
-        names = [c[0] for c in cur.description]
-        out = []
-        for values in cur.fetchall():
-            row = dict(zip(names, values, strict=True))
-            for key in ("design", "metrics", "timings"):
-                if isinstance(row.get(key), str):
-                    row[key] = json.loads(row[key])
-            out.append(row)
-        return out
 
 
 def mismatches(existing: Mapping, record: Mapping) -> list[str]:
@@ -549,10 +330,3 @@ def mismatches(existing: Mapping, record: Mapping) -> list[str]:
             problems.append(f"{key} changed ({json.dumps(old.get(key))} -> "
                             f"{json.dumps(new.get(key))})")
     return problems
-
-
-def _package_version() -> str:
-    import ccdmpc
-
-    return ccdmpc.__version__
-
