@@ -27,7 +27,7 @@ from ccdmpc.objectives import (
     register,
     unregister,
 )
-from ccdmpc.results.tables import design_table
+from ccdmpc.results.paper_tables import design_table
 from ccdmpc.study.manifest import ManifestError, objective_settings_from_table
 from ccdmpc.study.simulate import summary_table
 from ccdmpc.study.store import Store

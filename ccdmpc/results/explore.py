@@ -66,7 +66,7 @@ class Front:
 
 def load_front(store_path, study: str) -> Front:
     """Read ``study`` from the store and compute its front (pymoo non-dominated sorting)."""
-    from ccdmpc.results.tables import nondominated
+    from ccdmpc.results.pareto import nondominated
 
     with StoreReader(store_path) as reader:
         data = reader.stored_study(study)

@@ -3,7 +3,8 @@
 import pytest
 
 from ccdmpc.cli import main
-from ccdmpc.results.tables import reduction, write_tables
+from ccdmpc.results.cells import reduction
+from ccdmpc.results.tables import write_tables
 from ccdmpc_problems.hev import PROBLEM as HEV
 
 PHI = {"dt_s": 1.0, "epsilon": 0.25, "tracking_weight": 100.0}
