@@ -21,24 +21,21 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
-import os
-import socket
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from ccdmpc.design.problem import CoDesignProblem, Outcome, build_algorithm
-from ccdmpc.design.space import DesignPoint, DesignSpace
+from ccdmpc.design.problem import CoDesignProblem, build_algorithm
+from ccdmpc.design.space import DesignSpace
 from ccdmpc.objectives import minimized_objective
 from ccdmpc.study import versions
 from ccdmpc.study.best_design import best_design, best_of
 from ccdmpc.study.executors import ExecutionError, make_executor
 from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.population import PopulationEvaluator, format_duration
 from ccdmpc.study.store import Store, StoreError
 from ccdmpc.study.study_manifest import StudyManifest, load_study_manifest
-from ccdmpc.study.worker import EvaluationTask
 
 
 @dataclass
@@ -92,114 +89,6 @@ def resolve_from_study(manifest: StudyManifest, store_path: Path, model_version:
     return {name: float(values[name]) for name in ref.variables}
 
 
-def format_duration(seconds: float | None) -> str:
-    """``H:MM:SS`` (``?`` for an unknown time)."""
-    if seconds is None or not math.isfinite(seconds):
-        return "?"
-    seconds = int(round(seconds))
-    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
-
-
-@dataclass
-class PopulationEvaluator:
-    """Evaluate a population: store first, executor for the rest, results in order."""
-
-    store: Store
-    executor: object
-    manifest: StudyManifest
-    model_version: str
-    code_version: str
-    settings_hash: str
-    session: int
-    progress: bool = True
-    generation: int = 0
-    n_simulated: int = 0
-    n_from_store: int = 0
-    n_failed: int = 0
-    n_evaluations: int = 0
-    rows: dict = field(default_factory=dict)
-    members: list = field(default_factory=list)
-    out: object = None
-
-    def key(self, point: DesignPoint) -> str:
-        return versions.evaluation_key(self.model_version, self.code_version,
-                                       self.settings_hash, point.plant, point.controller)
-
-    def task(self, key: str, point: DesignPoint) -> EvaluationTask:
-        m = self.manifest
-        controller = dataclasses.replace(m.controller, **point.controller)
-        return EvaluationTask(key=key, problem=m.problem, plant_design=dict(point.plant),
-                              controller=controller, plant=m.plant, objectives=m.objectives,
-                              limits=m.limits, cycle=m.cycle)
-
-    def _check_worker(self, payload: dict) -> None:
-        """Refuse results of a worker process that runs other code than this process."""
-        if payload.get("worker") == f"{socket.gethostname()}:{os.getpid()}":
-            return  # evaluated here: the same code by construction
-        if payload.get("code_version") != self.code_version or payload.get(
-                "model_version") != self.model_version:
-            raise ExecutionError(
-                f"worker {payload.get('worker')} runs other code (evaluation version "
-                f"{payload.get('code_version')}, model version "
-                f"{str(payload.get('model_version'))[:16]}; this run: {self.code_version}, "
-                f"{self.model_version[:16]}); results are never mixed")
-
-    def __call__(self, points: list[DesignPoint]) -> list[Outcome]:
-        keys = [self.key(p) for p in points]
-        stored = self.store.evaluations(keys)
-        todo: dict[str, DesignPoint] = {}
-        for key, point in zip(keys, points, strict=True):
-            if key not in stored and key not in todo:
-                todo[key] = point
-        served = len(set(keys)) - len(todo)
-        if served:
-            self.store.count_session(self.session, from_store=served)
-        self.n_from_store += served
-        if todo:
-            tasks = [self.task(k, p) for k, p in todo.items()]
-            self._run(tasks, todo, stored)
-        self.store.add_members(self.manifest.name, self.generation, keys)
-        self.n_evaluations += len(keys)
-        self.members.extend((self.generation, pos, k) for pos, k in enumerate(keys))
-        outcomes = []
-        for key in keys:
-            row = stored[key]
-            self.rows[key] = row
-            outcomes.append(Outcome(row["status"], row["metrics"], row["reason"]))
-        return outcomes
-
-    def _run(self, tasks, todo, stored) -> None:
-        done, last_print, t0 = 0, time.monotonic(), time.monotonic()
-        bar = None
-        if self.progress and sys.stderr.isatty():
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(tasks), desc=f"generation {self.generation}", unit="eval",
-                       leave=False)
-        for payload in self.executor.run(tasks):
-            self._check_worker(payload)
-            key = payload["key"]
-            point = todo[key]
-            design = {"plant": point.plant, "controller": point.controller}
-            self.store.add_evaluation(
-                key=key, problem=self.manifest.problem, model_version=self.model_version,
-                code_version=self.code_version, settings_hash=self.settings_hash,
-                design=design, payload=payload, study=self.manifest.name,
-                session=self.session)
-            stored[key] = self.store.evaluations([key])[key]
-            self.n_simulated += 1
-            self.n_failed += payload["status"] != "ok"
-            done += 1
-            if bar is not None:
-                bar.update(1)
-            elif self.progress and (time.monotonic() - last_print > 30 or done == len(tasks)):
-                print(f"  generation {self.generation}: {done}/{len(tasks)} simulated "
-                      f"({format_duration(time.monotonic() - t0)})", file=self.out, flush=True)
-                last_print = time.monotonic()
-        if bar is not None:
-            bar.close()
-
-
 def _study_record(manifest: StudyManifest, space: DesignSpace, model_version: str,
                   code_version: str, settings_hash: str) -> dict:
     a = manifest.algorithm
@@ -221,13 +110,24 @@ def _study_record(manifest: StudyManifest, space: DesignSpace, model_version: st
             "manifest_text": manifest.text}
 
 
-def prepare(manifest_path, store_path=None) -> tuple:
+@dataclass(frozen=True)
+class PreparedStudy:
+    """A validated study, before the store is written: manifest, store, design space and the
+    versions its evaluation keys are made of."""
+
+    manifest: StudyManifest
+    store_path: Path
+    space: DesignSpace
+    model_version: str
+    code_version: str
+    settings_hash: str
+
+
+def prepare(manifest_path, store_path=None) -> PreparedStudy:
     """Validate everything that can be validated before the store is touched."""
     manifest = load_study_manifest(manifest_path)
     store_path = Path(store_path) if store_path is not None else manifest.execution.store
     model_version = versions.model_version(manifest.problem)
-    code_version = versions.evaluation_version()
-    settings_hash = manifest.settings_hash()
     fixed = dict(manifest.variables.fixed)
     if manifest.variables.from_study is not None:
         fixed.update(resolve_from_study(manifest, store_path, model_version))
@@ -238,20 +138,37 @@ def prepare(manifest_path, store_path=None) -> tuple:
         raise ManifestError(f"{manifest.path}: [variables] {exc}") from None
     if store_path.exists():  # refuse a wrong store before anything is written
         Store.open_readonly(store_path).close()
-    return manifest, store_path, space, model_version, code_version, settings_hash
+    return PreparedStudy(manifest, store_path, space, model_version,
+                         versions.evaluation_version(), manifest.settings_hash())
+
+
+@dataclass(frozen=True)
+class StudySession:
+    """One ``ccdmpc optimize`` invocation of a prepared study: where it stores, who
+    evaluates, and how it reports (``out``: a text stream, ``progress``: print to it)."""
+
+    study: PreparedStudy
+    store: Store
+    executor: object
+    session: int
+    resumed: bool
+    workers: int
+    backend: str
+    progress: bool
+    out: object
 
 
 def run_study(manifest_path, *, resume: bool = False, workers: int | None = None,
               store_path=None, backend: str | None = None, progress: bool = True,
               out=None) -> StudySummary:
     """Run (or resume) the study of ``manifest_path``; returns its summary."""
-    out = out or sys.stdout
-    manifest, store_path, space, model_v, code_v, settings_hash = prepare(manifest_path,
-                                                                          store_path)
+    study = prepare(manifest_path, store_path)
+    manifest = study.manifest
     workers = workers or manifest.execution.workers
     backend = backend or manifest.execution.backend
-    record = _study_record(manifest, space, model_v, code_v, settings_hash)
-    store = Store.open(store_path)
+    record = _study_record(manifest, study.space, study.model_version, study.code_version,
+                           study.settings_hash)
+    store = Store.open(study.store_path)
     executor = None
     session = None
     outcome = "error"
@@ -259,8 +176,8 @@ def run_study(manifest_path, *, resume: bool = False, workers: int | None = None
         existed = store.begin_study(record, resume)
         session = store.start_session(manifest.name, backend, workers, existed)
         executor = make_executor(backend, workers, manifest.execution.scheduler)
-        summary = _optimize(manifest, space, store, executor, model_v, code_v, settings_hash,
-                            session, progress, out, existed, workers, backend)
+        summary = _optimize(StudySession(study, store, executor, session, existed, workers,
+                                         backend, progress, out or sys.stdout))
         outcome = "finished"
         return summary
     except KeyboardInterrupt:
@@ -279,21 +196,24 @@ def run_study(manifest_path, *, resume: bool = False, workers: int | None = None
         store.close()
 
 
-def _optimize(manifest, space, store, executor, model_v, code_v, settings_hash, session,
-              progress, out, resumed, workers, backend) -> StudySummary:
-    a = manifest.algorithm
-    evaluator = PopulationEvaluator(store, executor, manifest, model_v, code_v, settings_hash,
-                               session, progress=progress, out=out)
-    problem = CoDesignProblem(space, a.objectives, evaluator)
-    algorithm = build_algorithm(a.name, a.pop_size, space)
+def _optimize(run: StudySession) -> StudySummary:
+    """The GA loop: ask, evaluate (cache first), tell, record each generation; finish."""
+    study, a = run.study, run.study.manifest.algorithm
+    evaluator = PopulationEvaluator(run.store, run.executor, study.manifest,
+                                    study.model_version, study.code_version,
+                                    study.settings_hash, run.session, progress=run.progress,
+                                    out=run.out)
+    problem = CoDesignProblem(study.space, a.objectives, evaluator)
+    algorithm = build_algorithm(a.name, a.pop_size, study.space)
     algorithm.setup(problem, termination=("n_gen", a.n_gen), seed=a.seed, verbose=False)
     t_start = time.monotonic()
     gen_times: list[float] = []
-    if progress:
-        print(f"study {manifest.name!r}: {a.name} pop {a.pop_size} x {a.n_gen} generations, "
-              f"{space.n_var} free variables {list(space.free)}; objectives "
-              f"{list(a.objectives)}; {workers} worker(s) on {backend}; store {store.path}"
-              + (" (resuming)" if resumed else ""), file=out, flush=True)
+    if run.progress:
+        print(f"study {study.manifest.name!r}: {a.name} pop {a.pop_size} x {a.n_gen} "
+              f"generations, {study.space.n_var} free variables {list(study.space.free)}; "
+              f"objectives {list(a.objectives)}; {run.workers} worker(s) on {run.backend}; "
+              f"store {run.store.path}" + (" (resuming)" if run.resumed else ""),
+              file=run.out, flush=True)
     while algorithm.has_next():
         t_gen = time.monotonic()
         simulated_before = evaluator.n_simulated
@@ -301,66 +221,81 @@ def _optimize(manifest, space, store, executor, model_v, code_v, settings_hash, 
         evaluator.generation = int(algorithm.n_iter)
         algorithm.evaluator.eval(problem, infills, algorithm=algorithm)
         algorithm.tell(infills=infills)
-        gen = evaluator.generation
-        opt_keys = [evaluator.key(space.decode(x)) for x in algorithm.opt.get("X")]
-        rows = [evaluator.rows[k] for _, _, k in evaluator.members]
-        label = minimized_objective(a.objectives)
-        best = best_design(rows, a.objectives)
-        best_value = best["metrics"][label] if best else None
         if evaluator.n_simulated > simulated_before:
             gen_times.append(time.monotonic() - t_gen)
-        left = a.n_gen - gen
-        eta = (sum(gen_times) / len(gen_times) * left) if gen_times else (
-            0.0 if left == 0 else None)
-        elapsed = time.monotonic() - t_start
-        record = {
-            "n_generations": a.n_gen, "n_evaluations": evaluator.n_evaluations,
-            "n_planned": a.pop_size * a.n_gen, "n_simulated": evaluator.n_simulated,
-            "n_from_store": evaluator.n_from_store,
-            "n_failed": sum(row["status"] != "ok" for row in rows),
-            "best_objective": label, "best_key": best["key"] if best else None,
-            "best_value": best_value, "elapsed_s": elapsed,
-            "rate_per_hour": (evaluator.n_simulated / elapsed * 3600.0
-                              if evaluator.n_simulated and elapsed > 0 else None),
-            "remaining_s": eta}
-        store.record_generation(manifest.name, gen, evaluator.n_evaluations,
+        _record_generation(run, evaluator, algorithm, t_start, t_gen, gen_times)
+    return _finish(run, evaluator, algorithm, t_start)
+
+
+def _record_generation(run: StudySession, evaluator: PopulationEvaluator, algorithm,
+                       t_start: float, t_gen: float, gen_times: list[float]) -> None:
+    """Store the finished generation and the session's progress; print its line."""
+    a, name = run.study.manifest.algorithm, run.study.manifest.name
+    gen = evaluator.generation
+    opt_keys = [evaluator.key(run.study.space.decode(x)) for x in algorithm.opt.get("X")]
+    rows = [evaluator.rows[k] for _, _, k in evaluator.members]
+    label = minimized_objective(a.objectives)
+    best = best_design(rows, a.objectives)
+    best_value = best["metrics"][label] if best else None
+    left = a.n_gen - gen
+    eta = (sum(gen_times) / len(gen_times) * left) if gen_times else (
+        0.0 if left == 0 else None)
+    elapsed = time.monotonic() - t_start
+    record = {
+        "n_generations": a.n_gen, "n_evaluations": evaluator.n_evaluations,
+        "n_planned": a.pop_size * a.n_gen, "n_simulated": evaluator.n_simulated,
+        "n_from_store": evaluator.n_from_store,
+        "n_failed": sum(row["status"] != "ok" for row in rows),
+        "best_objective": label, "best_key": best["key"] if best else None,
+        "best_value": best_value, "elapsed_s": elapsed,
+        "rate_per_hour": (evaluator.n_simulated / elapsed * 3600.0
+                          if evaluator.n_simulated and elapsed > 0 else None),
+        "remaining_s": eta}
+    run.store.record_generation(name, gen, evaluator.n_evaluations,
                                 best["key"] if best else None, best_value, opt_keys,
-                                time.monotonic() - t_gen, session=session, progress=record)
-        if progress:
-            best_text = "none feasible yet" if best is None else (
-                f"{best_value:.6g}" + (f" (J_tot_m1 {best['metrics'].get('J_tot_m1'):.4g})"
-                                       if best["metrics"].get("J_tot_m1") is not None else ""))
-            front = f"  front {len(opt_keys)}" if len(a.objectives) > 1 else ""
-            print(f"[{manifest.name}] gen {gen:>3}/{a.n_gen}  evals "
-                  f"{evaluator.n_evaluations}/{a.pop_size * a.n_gen} (simulated "
-                  f"{evaluator.n_simulated}, from store {evaluator.n_from_store}, failed "
-                  f"{evaluator.n_failed})  best {label} {best_text}{front}  elapsed "
-                  f"{format_duration(time.monotonic() - t_start)}  remaining ~"
-                  f"{format_duration(eta)}", file=out, flush=True)
+                                time.monotonic() - t_gen, session=run.session, progress=record)
+    if run.progress:
+        best_text = "none feasible yet" if best is None else (
+            f"{best_value:.6g}" + (f" (J_tot_m1 {best['metrics'].get('J_tot_m1'):.4g})"
+                                   if best["metrics"].get("J_tot_m1") is not None else ""))
+        front = f"  front {len(opt_keys)}" if len(a.objectives) > 1 else ""
+        print(f"[{name}] gen {gen:>3}/{a.n_gen}  evals "
+              f"{evaluator.n_evaluations}/{a.pop_size * a.n_gen} (simulated "
+              f"{evaluator.n_simulated}, from store {evaluator.n_from_store}, failed "
+              f"{evaluator.n_failed})  best {label} {best_text}{front}  elapsed "
+              f"{format_duration(time.monotonic() - t_start)}  remaining ~"
+              f"{format_duration(eta)}", file=run.out, flush=True)
+
+
+def _finish(run: StudySession, evaluator: PopulationEvaluator, algorithm,
+            t_start: float) -> StudySummary:
+    """Mark the study finished with its best design and optimum; the summary."""
+    a, name = run.study.manifest.algorithm, run.study.manifest.name
     rows = [evaluator.rows[k] for _, _, k in evaluator.members]
     objective = minimized_objective(a.objectives)
     best = best_design(rows, a.objectives)
-    opt_keys = [evaluator.key(space.decode(x)) for x in algorithm.opt.get("X")]
+    opt_keys = [evaluator.key(run.study.space.decode(x)) for x in algorithm.opt.get("X")]
     result = {"best_key": best["key"] if best else None, "best_objective": objective,
               "best_value": best["metrics"][objective] if best else None,
               "optimum_keys": opt_keys, "n_evaluations": evaluator.n_evaluations,
               "n_unique": len({k for _, _, k in evaluator.members})}
-    store.finish_study(manifest.name, result)
+    run.store.finish_study(name, result)
     elapsed = time.monotonic() - t_start
-    if progress:
+    if run.progress:
         if best is None:
-            print(f"study {manifest.name!r} finished: no successful evaluation", file=out)
+            print(f"study {name!r} finished: no successful evaluation", file=run.out)
         else:
             design = {**best["design"]["plant"], **best["design"]["controller"]}
-            print(f"study {manifest.name!r} finished: best {objective} = "
+            print(f"study {name!r} finished: best {objective} = "
                   f"{best['metrics'][objective]:.6g} at "
-                  + ", ".join(f"{k} = {v:.4g}" for k, v in design.items()), file=out)
+                  + ", ".join(f"{k} = {v:.4g}" for k, v in design.items()), file=run.out)
     return StudySummary(
-        name=manifest.name, store=store.path, best_key=result["best_key"],
+        name=name, store=run.store.path, best_key=result["best_key"],
         best_design=best["design"] if best else None,
         best_metrics=best["metrics"] if best else None, optimum_keys=opt_keys,
         n_evaluations=evaluator.n_evaluations, n_simulated=evaluator.n_simulated,
         n_from_store=evaluator.n_from_store, n_failed=evaluator.n_failed, elapsed_s=elapsed)
 
 
-__all__ = ["ExecutionError", "StoreError", "StudySummary", "best_of", "prepare", "run_study"]
+__all__ = ["ExecutionError", "PreparedStudy", "StoreError", "StudySession", "StudySummary",
+           "best_of", "prepare", "run_study"]

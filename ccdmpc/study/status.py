@@ -11,7 +11,7 @@ from __future__ import annotations
 import socket
 from pathlib import Path
 
-from ccdmpc.study.optimize import format_duration
+from ccdmpc.study.population import format_duration
 from ccdmpc.study.store import Store, StoreError, process_alive
 
 
