@@ -1,7 +1,9 @@
-"""Figures of closed-loop runs: one run (paper Fig. 4 style), several overlaid (Figs. 5-6)."""
+"""Figures of closed-loop runs: one plotter for one run (paper Fig. 4 style) and several
+overlaid (Figs. 5-6); the two differ only in their :class:`PanelStyle`."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -15,42 +17,70 @@ from ccdmpc.closedloop.record import ClosedLoopResult  # noqa: E402
 from ccdmpc.mpc.spec import ControlSpec  # noqa: E402
 
 
-def plot_run(result: ClosedLoopResult, spec: ControlSpec, path: str | Path,
-             states: tuple[str, ...] | None = None, title: str = "") -> Path:
-    """Plot the tracked state (as vehicle speed in mph) and bounded states with bands.
+@dataclass(frozen=True)
+class PanelStyle:
+    """Line widths (points), panel height (inches) and labels of a run figure."""
+
+    panel_height_in: float
+    line_width: float
+    reference_width: float
+    bound_width: float
+    legend_size: int
+    band: bool              # shade the band between a state's bounds
+    readable_labels: bool   # "battery soc" rather than "battery_soc"
+    speed_label_size: float | None  # of the speed axis label (None: matplotlib's default)
+
+
+ONE_RUN = PanelStyle(2.1, 1.2, 1.0, 0.8, 8, band=True, readable_labels=True,
+                     speed_label_size=None)
+OVERLAID = PanelStyle(2.0, 1.1, 0.8, 0.7, 7, band=False, readable_labels=False,
+                      speed_label_size=8)
+
+
+def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path: str | Path,
+              title: str = "", style: PanelStyle = OVERLAID) -> Path:
+    """The tracked speed (mph, with the reference of the first run) and the chosen states of
+    the runs (label -> run), with each state's bounds.
 
     Parameters
     ----------
-    states : tuple of str, optional
-        Bounded-state labels to show (default: every bound of ``spec``, at most five).
+    states : sequence of str, optional
+        Bounded-state labels to show (None: every bound of ``spec``, at most five).
     """
     bounds = {b.state: b for b in spec.bounds}
     chosen = list(states) if states is not None else list(bounds)[:5]
-    panels = [spec.tracked.state] + chosen
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.1 * len(panels)), sharex=True)
+    panels = [spec.tracked.state, *chosen]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, style.panel_height_in * len(panels)),
+                             sharex=True)
     axes = np.atleast_1d(axes)
-    t = result.times_s
     scale = spec.tracked.reference_per_cycle_unit
+    first = next(iter(runs.values()))
     for ax, label in zip(axes, panels, strict=True):
-        y = result.state(label)
-        if label == spec.tracked.state:
-            ax.plot(t, result.reference / scale * MPS_TO_MPH, "k--", lw=1, label="reference")
-            ax.plot(t, y / scale * MPS_TO_MPH, lw=1.2, label="vehicle")
-            ax.set_ylabel("speed [mph]")
-            ax.legend(loc="upper right", fontsize=8)
-        else:
-            ax.plot(t, y, lw=1.2)
-            b = bounds.get(label)
-            if b is not None:
+        tracked = label == spec.tracked.state
+        if tracked:
+            ax.plot(first.times_s, first.reference / scale * MPS_TO_MPH, "k--",
+                    lw=style.reference_width, label="reference")
+        for name, result in runs.items():
+            y = result.state(label)
+            ax.plot(result.times_s, y / scale * MPS_TO_MPH if tracked else y,
+                    lw=style.line_width, label=name)
+        b = None if tracked else bounds.get(label)
+        if b is not None:
+            if style.band:
                 ax.axhspan(b.lower, b.upper, color="tab:green", alpha=0.08)
-                ax.axhline(b.lower, color="tab:red", lw=0.8, ls=":")
-                ax.axhline(b.upper, color="tab:red", lw=0.8, ls=":")
-            ax.set_ylabel((b.name if b is not None and b.name else label).replace("_", " "),
+            ax.axhline(b.lower, color="tab:red", lw=style.bound_width, ls=":")
+            ax.axhline(b.upper, color="tab:red", lw=style.bound_width, ls=":")
+        text = b.name if b is not None and b.name else label
+        if tracked:
+            ax.set_ylabel("speed [mph]", fontsize=style.speed_label_size)
+        else:
+            ax.set_ylabel(text.replace("_", " ") if style.readable_labels else text,
                           fontsize=8)
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time [s]")
+    axes[0].legend(loc="upper right", fontsize=style.legend_size)
     if title:
         axes[0].set_title(title)
+    axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -59,34 +89,7 @@ def plot_run(result: ClosedLoopResult, spec: ControlSpec, path: str | Path,
     return path
 
 
-def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path: Path,
-              title: str) -> Path:
-    """The tracked speed and chosen states of several runs overlaid (label -> run)."""
-    bounds = {b.state: b for b in spec.bounds}
-    panels = [spec.tracked.state, *states]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.0 * len(panels)), sharex=True)
-    axes = np.atleast_1d(axes)
-    scale = spec.tracked.reference_per_cycle_unit
-    for ax, label in zip(axes, panels, strict=True):
-        for k, (name, result) in enumerate(runs.items()):
-            y = result.state(label)
-            if label == spec.tracked.state:
-                if k == 0:
-                    ax.plot(result.times_s, result.reference / scale * MPS_TO_MPH, "k--",
-                            lw=0.8, label="reference")
-                y = y / scale * MPS_TO_MPH
-            ax.plot(result.times_s, y, lw=1.1, label=name)
-        b = bounds.get(label)
-        if b is not None:
-            ax.axhline(b.lower, color="tab:red", lw=0.7, ls=":")
-            ax.axhline(b.upper, color="tab:red", lw=0.7, ls=":")
-        ax.set_ylabel("speed [mph]" if label == spec.tracked.state else
-                      (b.name if b is not None and b.name else label), fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def plot_run(result: ClosedLoopResult, spec: ControlSpec, path: str | Path,
+             states: tuple[str, ...] | None = None, title: str = "") -> Path:
+    """One run (vehicle against the reference, bounded states in their bands)."""
+    return plot_runs({"vehicle": result}, spec, states, path, title, style=ONE_RUN)
