@@ -29,12 +29,7 @@ from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
-from ccdmpc.objectives.objectives import (
-    ObjectiveAccumulator,
-    ObjectiveSettings,
-    size_objective,
-    total_objective,
-)
+from ccdmpc.objectives import ObjectiveAccumulator, ObjectiveSettings, RunData, objective_metrics
 
 
 @dataclass(frozen=True)
@@ -279,10 +274,11 @@ class _Run:
         """The run's record: objectives, validation figures, counters and timings."""
         model, spec, acc, mpc = self.model, self.spec, self.acc, self.mpc
         objective_settings = self.objective_settings
-        metrics = dict(acc.values())
-        metrics["J_size"] = size_objective(model.design, spec.size_weights)
-        metrics["J_tot_m1"] = total_objective(metrics, objective_settings, 1)
-        metrics["J_tot_m4"] = total_objective(metrics, objective_settings, 4)
+        metrics = objective_metrics(RunData(
+            acc, model.design, spec.size_weights, np.array(self.times), np.array(self.states),
+            np.array(self.applied).reshape(len(self.applied), model.n_inputs),
+            model.state_names, model.input_names), objective_settings.weights,
+            failed=self.status != "ok")
         metrics["mean_abs_speed_error_mph"] = acc.mean_abs_error / self.scale * MPS_TO_MPH
         metrics["max_violation"] = {(b.name or b.state): float(v)
                                     for b, v in zip(spec.bounds, acc.max_violation,
@@ -301,9 +297,6 @@ class _Run:
         metrics["prediction_check"] = self.check.result()
         metrics.update(self.timings)
         metrics["wall_s"] = time.perf_counter() - wall0
-        if self.status != "ok":
-            for key in ("J_st", "J_sc", "J_en", "J_tot_m1", "J_tot_m4"):
-                metrics[key] = float("nan")
         times = np.array(self.times)
         return ClosedLoopResult(
             status=self.status, reason=self.reason, metrics=metrics,

@@ -8,18 +8,20 @@ picks the four designs of the co-design comparison (Sec. VI):
 * **initial** - best design of generation 1 of the plant-only study;
 * **plant_only**, **sequential**, **simultaneous** - best design of each study.
 
-"Best" is the lowest value of the objective the study minimized (``J_tot_m4`` for a GA over
-several objectives).
+"Best" is the lowest value of the metric that ranks the study's designs
+(:func:`ccdmpc.objectives.minimized_objective`: its objective, or ``J_tot_m4`` for a study
+over several objectives).
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 
-from ccdmpc.objectives.objectives import ObjectiveSettings
+from ccdmpc.objectives import objectives
+from ccdmpc.study.best_design import best_design
 from ccdmpc.study.store import Store
+from ccdmpc.study.store_queries import StoreQueries
 
 #: The studies of a co-design comparison, by role (CLI options name them).
 ROLES = ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj")
@@ -28,19 +30,19 @@ DESIGNS = ("initial", "plant_only", "sequential", "simultaneous")
 #: How tables and figures name each design.
 TITLES = {"initial": "Initial design", "plant_only": "Optimized plant",
           "sequential": "Sequential CCD-MPC", "simultaneous": "Simultaneous CCD-MPC"}
-#: The objectives of Eq. (4).
-OBJECTIVES = ("J_st", "J_sc", "J_en", "J_size")
 
 
-class StoreReader:
+class StoreReader(StoreQueries):
     """A read-only connection to a store file (raises :class:`StoreError` if it is none).
 
-    Use as a context manager, or call :meth:`close`.
+    Use as a context manager, or call :meth:`close`. The queries are those of
+    :class:`~ccdmpc.study.store_queries.StoreQueries`.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._store = Store.open_readonly(path)
+        self.db = self._store.db
 
     def __enter__(self) -> StoreReader:
         return self
@@ -51,30 +53,6 @@ class StoreReader:
     def close(self) -> None:
         """Close the connection."""
         self._store.close()
-
-    def study(self, name: str) -> dict | None:
-        """The study row (JSON columns decoded), or None."""
-        return self._store.study(name)
-
-    def study_names(self) -> list[str]:
-        """Names of all studies, oldest first."""
-        return self._store.study_names()
-
-    def members(self, study: str) -> list[dict]:
-        """Every individual of a study with its evaluation, in (generation, position) order."""
-        return self._store.members(study)
-
-    def generations(self, study: str) -> list[dict]:
-        """Generation records of a study."""
-        return self._store.generations(study)
-
-    def sessions(self, study: str) -> list[dict]:
-        """Sessions of a study, oldest first."""
-        return self._store.sessions(study)
-
-    def first_evaluations(self, study: str) -> list[dict]:
-        """The evaluations ``study`` simulated first, oldest first."""
-        return self._store.first_evaluations(study)
 
     def stored_study(self, name: str) -> StoredStudy:
         """What reports need of study ``name`` (which may be absent)."""
@@ -89,15 +67,14 @@ class StoredStudy:
         self.record = reader.study(name)
         self.members = reader.members(name) if self.record else []
         self.objectives = self.record["objectives"] if self.record else []
-        defaults = ObjectiveSettings()
         table = {}
         if self.record:
             try:
                 table = tomllib.loads(self.record["manifest_text"]).get("objectives", {})
             except tomllib.TOMLDecodeError:
                 table = {}
-        self.weights = {n: float(table.get(f"w_{n[2:]}", getattr(defaults, f"w_{n[2:]}")))
-                        for n in OBJECTIVES}
+        self.weights = {o.name: float(table.get(o.weight_key, o.default_weight))
+                        for o in objectives()}
 
     @property
     def exists(self) -> bool:
@@ -107,14 +84,9 @@ class StoredStudy:
         """Lowest minimized objective among ok members (of one generation if given)."""
         if not self.exists:
             return None
-        objective = self.objectives[0] if len(self.objectives) == 1 else "J_tot_m4"
-        best, best_value = None, math.inf
-        for row in self.members:
-            if generation is not None and row["generation"] != generation:
-                continue
-            value = row["metrics"].get(objective)
-            if row["status"] == "ok" and isinstance(value, (int, float)) and value < best_value:
-                best, best_value = row, value
+        best = best_design((r for r in self.members
+                            if generation is None or r["generation"] == generation),
+                           self.objectives)
         if best is not None:
             first = min(r["generation"] for r in self.members if r["key"] == best["key"])
             best = {**best, "first_generation": first}
