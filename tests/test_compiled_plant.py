@@ -21,7 +21,8 @@ from scipy.integrate import solve_ivp
 
 from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
 from ccdmpc.model import build_model
-from ccdmpc.model.bdf import CompiledBDF, LapackBDF, integrate
+from ccdmpc.model.bdf import CompiledBDF, LapackBDF
+from ccdmpc.model.bdf_steps import run_steps
 from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.plant import Plant
 from ccdmpc_problems.hev.spec import control_spec
@@ -94,7 +95,7 @@ def test_compiled_bdf_takes_scipys_steps(points):
     solver = CompiledBDF(functions.rhs, 0.0, y0, 0.2, rhs=functions.rhs, jac=functions.jac,
                          rtol=1e-5, atol=1e-5)
     samples = np.linspace(0.01, 0.2, 20)
-    ok, _, times, steps, dense = integrate(solver, samples)
+    ok, _, times, steps, dense = run_steps(solver, samples)
     assert ok
     assert times.size == ref.t.size - 1
     assert solver.nfev == ref.nfev and solver.njev == ref.njev
@@ -160,3 +161,24 @@ def test_a_model_without_algebraic_states_runs_compiled():
     np.testing.assert_allclose(functions.jac(0.0, xd), model.dynamic_jacobian(xd, u, xs),
                                rtol=1e-12, atol=1e-12)
     assert functions.n_fallback == 0
+
+
+def test_compiled_step_loop_passes_a_right_hand_side_error_through():
+    from ccdmpc.model.algebraic import AlgebraicSolveError
+
+    def rhs(t, y):
+        if t > 0.5:
+            raise AlgebraicSolveError(f"no solution at t = {t:g}")
+        return -y
+
+    def jac(t, y):
+        return -np.eye(y.size)
+
+    solver = CompiledBDF(rhs, 0.0, np.ones(3), 1.0, rhs=rhs, jac=jac, rtol=1e-6, atol=1e-6)
+    with pytest.raises(AlgebraicSolveError, match="no solution"):
+        run_steps(solver, np.array([0.1]))
+    solver = CompiledBDF(rhs, 0.0, np.ones(3), 0.4, rhs=rhs, jac=jac, rtol=1e-8, atol=1e-8)
+    ok, _, times, states, samples = run_steps(solver, np.array([0.0, 0.1, 0.4]))
+    assert ok and times[-1] == 0.4
+    np.testing.assert_allclose(samples[:, 0], np.exp(-np.array([0.0, 0.1, 0.4])), rtol=1e-6)
+    np.testing.assert_allclose(states[-1], np.exp(-0.4), rtol=1e-6)
