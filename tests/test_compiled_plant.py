@@ -182,3 +182,22 @@ def test_compiled_step_loop_passes_a_right_hand_side_error_through():
     assert ok and times[-1] == 0.4
     np.testing.assert_allclose(samples[:, 0], np.exp(-np.array([0.0, 0.1, 0.4])), rtol=1e-6)
     np.testing.assert_allclose(states[-1], np.exp(-0.4), rtol=1e-6)
+
+
+def test_the_loops_own_kernel_call_equals_the_python_right_hand_side(points):
+    """run_steps runs a HoldFunctions' kernel inside its loop; through a plain callable it
+    calls the same right-hand side from Python: the same steps, bit for bit."""
+    model, u, xs, states = points
+    y0 = states[1][model.dynamic_index]
+    samples = np.linspace(0.01, 0.2, 20)
+    runs = []
+    for wrap in (False, True):
+        functions = HoldFunctions(model, u)
+        rhs = (lambda t, y, f=functions: f.rhs(t, y)) if wrap else functions.rhs
+        solver = CompiledBDF(rhs, 0.0, y0, 0.2, rhs=rhs, jac=functions.jac, rtol=1e-5,
+                             atol=1e-5)
+        runs.append((run_steps(solver, samples), solver.nfev, solver.njev))
+    (a, nfev_a, njev_a), (b, nfev_b, njev_b) = runs
+    assert a[0] and b[0] and (nfev_a, njev_a) == (nfev_b, njev_b)
+    for got, want in zip(a[2:], b[2:], strict=True):
+        np.testing.assert_array_equal(got, want)

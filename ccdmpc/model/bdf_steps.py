@@ -32,11 +32,13 @@ from ccdmpc.model.bdf_kernels import (
     predict,
     scaled_error_norm,
 )
+from ccdmpc.model.compiled import rhs_kernel
 from ccdmpc.model.sparse_lu import factor_newton_matrix
 
-#: The Python callables the compiled loop calls back (set by :func:`run_steps` around one
-#: run; one hold at a time per process, which is how the plant integrates).
-_CALLBACKS: list = [None, None]
+#: What the compiled loop calls back (set by :func:`run_steps` around one run; one hold at
+#: a time per process, which is how the plant integrates): the right-hand side, the
+#: Jacobian, and the hold's :class:`HoldFunctions` when its kernel runs in the loop.
+_CALLBACKS: list = [None, None, None]
 #: Outcome codes of the loop.
 OK, TOO_SMALL_STEP, FAILED_CALLBACK = 0, 1, 2
 
@@ -49,10 +51,56 @@ def _jac(t, y):
     return np.ascontiguousarray(_CALLBACKS[1](t, y), dtype=np.float64)
 
 
+def _set_point(t, y):
+    return _CALLBACKS[2].set_point(t, y)
+
+
+def _solve_py(y, dx):
+    _CALLBACKS[2]._solve(y, dx)
+
+
+def _fallback_py(y, dx):
+    _CALLBACKS[2].solve_in_python(y, dx)
+
+
 @numba.njit(cache=True)
-def _call_rhs(t, y):
+def _python_rhs(t, y):
     with numba.objmode(f="float64[:]"):
         f = _rhs(t, y)
+    return f
+
+
+@numba.njit(cache=True)
+def _python_parameters(t, y):
+    with numba.objmode(ready="boolean"):
+        ready = _set_point(t, y)
+    return ready
+
+
+@numba.njit(cache=True)
+def _python_solve(y, f):
+    with numba.objmode():
+        _solve_py(y, f)
+
+
+@numba.njit(cache=True)
+def _python_fallback(y, f):
+    with numba.objmode():
+        _fallback_py(y, f)
+
+
+@numba.njit(cache=True)
+def _call_rhs(t, y, kernel_parts, use_kernel):
+    """The right-hand side at ``(t, y)``: :class:`HoldFunctions.rhs`'s steps with its
+    kernel run here (``use_kernel``), or the Python callable."""
+    if not use_kernel:
+        return _python_rhs(t, y)
+    z, P, idx, ints, floats, tol, work = kernel_parts
+    f = np.empty(y.size)
+    if not _python_parameters(t, y):
+        _python_solve(y, f)  # no LU at this input yet: factorize, or the Python Newton
+    elif not rhs_kernel(y, z, P, idx, ints, floats, tol, work, f):
+        _python_fallback(y, f)
     return f
 
 
@@ -64,7 +112,8 @@ def _call_jac(t, y):
 
 
 @numba.njit(cache=True)
-def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts):
+def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts,
+                  kernel_parts, use_kernel):
     """``solve_bdf_system``: (converged, iterations, y, d); ``counts[0]`` counts rhs."""
     n = y_predict.size
     y = y_predict.copy()
@@ -73,7 +122,7 @@ def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol,
     converged = False
     k = 0
     for k in range(NEWTON_MAXITER):
-        f = _call_rhs(t_new, y)
+        f = _call_rhs(t_new, y, kernel_parts, use_kernel)
         counts[0] += 1
         code, dy_norm = newton_iteration(lu_ints, lu_vals, f, c, psi, d, y, scale,
                                           newton_tol, dy_norm_old, k, dy)
@@ -89,7 +138,7 @@ def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol,
 @numba.njit(cache=True)
 def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, gamma,
          error_const, max_step, newton_tol, sample_times, samples, step_times, step_states,
-         counts):
+         counts, kernel_parts, use_kernel):
     """Steps from ``t`` to ``t_bound`` (forwards); returns (code, steps taken).
 
     ``counts`` = [rhs, jacobians, LU factorizations]; ``step_times`` / ``step_states``
@@ -146,7 +195,8 @@ def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, ga
                     lu_ints, lu_vals = factor_newton_matrix(J, c)
                     have_lu = True
                 converged, n_iter, y_new, d = _solve_system(
-                    t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts)
+                    t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts,
+                    kernel_parts, use_kernel)
                 if not converged:
                     if current_jac:
                         break
@@ -227,8 +277,15 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
     counts = np.zeros(3, dtype=np.int64)
     atol = np.broadcast_to(np.asarray(solver.atol, dtype=float), (n,)).copy()
     rhs = solver._rhs if solver._rhs is not None else solver.fun
+    functions = getattr(rhs, "__self__", None)
+    parts = functions.compiled_rhs_parts() if hasattr(functions, "compiled_rhs_parts") \
+        else None
+    use_kernel = parts is not None and rhs == functions.rhs
+    if not use_kernel:  # typed placeholders
+        parts = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0), np.int64),
+                 np.zeros((0, 0)), 0.0, np.zeros(0))
     previous = list(_CALLBACKS)
-    _CALLBACKS[0], _CALLBACKS[1] = rhs, solver.jac
+    _CALLBACKS[0], _CALLBACKS[1], _CALLBACKS[2] = rhs, solver.jac, functions
     try:
         code, n_steps = _run(float(solver.t), float(solver.t_bound), solver.y.copy(),
                              solver.D, float(solver.h_abs), int(solver.order),
@@ -236,9 +293,9 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
                              float(solver.rtol), atol, solver.alpha, solver.gamma,
                              solver.error_const, float(solver.max_step),
                              float(solver.newton_tol), times, samples, step_times,
-                             step_states, counts)
+                             step_states, counts, parts, use_kernel)
     finally:
-        _CALLBACKS[0], _CALLBACKS[1] = previous
+        _CALLBACKS[:] = previous
     solver.nfev += int(counts[0])
     solver.nlu += int(counts[2])  # (scipy's wrapped jac counts njev itself)
     if code == TOO_SMALL_STEP:

@@ -243,7 +243,12 @@ class HoldFunctions:
         if self.lu is None and self._factorize():
             if rhs_kernel(xd, self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work, dx):
                 return
-        # the Python Newton (it factorizes the algebraic Jacobian at this input)
+        self.solve_in_python(xd, dx)
+
+    def solve_in_python(self, xd, dx) -> None:
+        """The Python Newton from ``self.z`` (it factorizes the algebraic Jacobian at this
+        input), for when the kernel's one-step solve fails its test."""
+        s = self.s
         self.n_fallback += 1
         model, n = self.model, self.model.n_states
         x = self.z[:n].copy()
@@ -253,6 +258,22 @@ class HoldFunctions:
         self.work[:n] = f
         dx[:] = f[s.dyn] / self.c[s.dyn]
         self._set_factorization()
+
+    def compiled_rhs_parts(self):
+        """What :func:`ccdmpc.model.bdf_steps.run_steps` needs to run :func:`rhs_kernel` in
+        its compiled loop and call back only for the parameters: ``(z, P, idx, ints,
+        floats, tol, work)``, or None when this model's right-hand side is not compiled."""
+        if not self.s.supported:
+            return None
+        return self.z, self.P, self.idx, self.s.ints, self.s.floats, _TOL, self.work
+
+    def set_point(self, t: float, xd: np.ndarray) -> bool:
+        """The parameters at ``(t, xd)``, into ``P``; whether the kernel may run (the
+        algebraic LU of this input is known)."""
+        if not self.constant_sinks:
+            self._set_sinks(t)
+        self._parameters(xd.tolist())
+        return self.lu is not None
 
     # -- what BDF calls ------------------------------------------------------------
     def rhs(self, t: float, xd: np.ndarray) -> np.ndarray:
