@@ -43,64 +43,49 @@ _CALLBACKS: list = [None, None, None]
 OK, TOO_SMALL_STEP, FAILED_CALLBACK = 0, 1, 2
 
 
-def _rhs(t, y):
-    return np.asarray(_CALLBACKS[0](t, y), dtype=np.float64)
+#: What :func:`_python` does: the right-hand side callable, or one step of
+#: :class:`HoldFunctions.rhs` (the parameters; its solve; its Python Newton).
+RHS, PARAMETERS, SOLVE, PYTHON_NEWTON = 0, 1, 2, 3
+
+
+def _hook(kind, t, y, f):
+    functions = _CALLBACKS[2]
+    if kind == RHS:
+        f[:] = _CALLBACKS[0](t, y)
+    elif kind == PARAMETERS:
+        return bool(functions.set_point(t, y))
+    elif kind == SOLVE:
+        functions._solve(y, f)
+    else:
+        functions.solve_in_python(y, f)
+    return True
 
 
 def _jac(t, y):
     return np.ascontiguousarray(_CALLBACKS[1](t, y), dtype=np.float64)
 
 
-def _set_point(t, y):
-    return _CALLBACKS[2].set_point(t, y)
-
-
-def _solve_py(y, dx):
-    _CALLBACKS[2]._solve(y, dx)
-
-
-def _fallback_py(y, dx):
-    _CALLBACKS[2].solve_in_python(y, dx)
-
-
 @numba.njit(cache=True)
-def _python_rhs(t, y):
-    with numba.objmode(f="float64[:]"):
-        f = _rhs(t, y)
-    return f
-
-
-@numba.njit(cache=True)
-def _python_parameters(t, y):
-    with numba.objmode(ready="boolean"):
-        ready = _set_point(t, y)
-    return ready
-
-
-@numba.njit(cache=True)
-def _python_solve(y, f):
-    with numba.objmode():
-        _solve_py(y, f)
-
-
-@numba.njit(cache=True)
-def _python_fallback(y, f):
-    with numba.objmode():
-        _fallback_py(y, f)
+def _python(kind, t, y, f):
+    """Leave compiled code for one of the :func:`_hook` calls (``f`` filled in place)."""
+    with numba.objmode(out="boolean"):
+        out = _hook(kind, t, y, f)
+    return out
 
 
 @numba.njit(cache=True)
 def _call_rhs(t, y, kernel_parts, use_kernel):
     """The right-hand side at ``(t, y)``: :class:`HoldFunctions.rhs`'s steps with its
     kernel run here (``use_kernel``), or the Python callable."""
-    if not use_kernel:
-        return _python_rhs(t, y)
-    z, P, idx, ints, floats, tol, work = kernel_parts
     f = np.empty(y.size)
-    if not _python_parameters(t, y):
-        _python_solve(y, f)  # no LU at this input yet: factorize, or the Python Newton
+    if not use_kernel:
+        _python(RHS, t, y, f)
+        return f
+    z, P, idx, ints, floats, tol, work = kernel_parts
+    if not _python(PARAMETERS, t, y, f):
+        _python(SOLVE, t, y, f)  # no LU at this input yet: factorize, or the Python Newton
     elif not rhs_kernel(y, z, P, idx, ints, floats, tol, work, f):
-        _python_fallback(y, f)
+        _python(PYTHON_NEWTON, t, y, f)
     return f
 
 
