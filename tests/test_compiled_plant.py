@@ -201,3 +201,28 @@ def test_the_loops_own_kernel_call_equals_the_python_right_hand_side(points):
     assert a[0] and b[0] and (nfev_a, njev_a) == (nfev_b, njev_b)
     for got, want in zip(a[2:], b[2:], strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+def test_holds_in_two_threads_equal_the_same_holds_in_turn(points):
+    """The compiled loop's callbacks are per thread: concurrent holds do not mix."""
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    model, u, xs, states = points
+    grid = np.arange(1, 21) * 0.01
+
+    def hold(k):
+        return Plant(model.with_design(dict(model.design))).hold(0.0, 0.2, states[k], u, grid)
+
+    alone = [hold(k) for k in (1, 2)]
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads often: inside each other's holds
+    try:
+        with ThreadPoolExecutor(2) as pool:
+            together = list(pool.map(hold, (1, 2)))
+    finally:
+        sys.setswitchinterval(switch)
+    for a, b in zip(alone, together, strict=True):
+        assert a.success and b.success
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.samples, b.samples)

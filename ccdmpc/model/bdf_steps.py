@@ -17,6 +17,8 @@ kernels (:mod:`ccdmpc.model.bdf_kernels`) sum in another order than BLAS
 
 from __future__ import annotations
 
+import threading
+
 import numba
 import numpy as np
 from scipy.integrate._ivp.bdf import MAX_FACTOR, MIN_FACTOR, NEWTON_MAXITER
@@ -35,10 +37,10 @@ from ccdmpc.model.bdf_kernels import (
 from ccdmpc.model.compiled import rhs_kernel
 from ccdmpc.model.sparse_lu import factor_newton_matrix
 
-#: What the compiled loop calls back (set by :func:`run_steps` around one run; one hold at
-#: a time per process, which is how the plant integrates): the right-hand side, the
-#: Jacobian, and the hold's :class:`HoldFunctions` when its kernel runs in the loop.
-_CALLBACKS: list = [None, None, None]
+#: What the compiled loop calls back, per thread (set by :func:`run_steps` around one run):
+#: the right-hand side, the Jacobian, and the hold's :class:`HoldFunctions` when its kernel
+#: runs in the loop.
+_LOCAL = threading.local()
 #: Outcome codes of the loop.
 OK, TOO_SMALL_STEP, FAILED_CALLBACK = 0, 1, 2
 
@@ -49,9 +51,9 @@ RHS, PARAMETERS, SOLVE, PYTHON_NEWTON = 0, 1, 2, 3
 
 
 def _hook(kind, t, y, f):
-    functions = _CALLBACKS[2]
+    rhs, _, functions = _LOCAL.callbacks
     if kind == RHS:
-        f[:] = _CALLBACKS[0](t, y)
+        f[:] = rhs(t, y)
     elif kind == PARAMETERS:
         return bool(functions.set_point(t, y))
     elif kind == SOLVE:
@@ -62,7 +64,7 @@ def _hook(kind, t, y, f):
 
 
 def _jac(t, y):
-    return np.ascontiguousarray(_CALLBACKS[1](t, y), dtype=np.float64)
+    return np.ascontiguousarray(_LOCAL.callbacks[1](t, y), dtype=np.float64)
 
 
 @numba.njit(cache=True)
@@ -269,8 +271,8 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
     if not use_kernel:  # typed placeholders
         parts = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0), np.int64),
                  np.zeros((0, 0)), 0.0, np.zeros(0))
-    previous = list(_CALLBACKS)
-    _CALLBACKS[0], _CALLBACKS[1], _CALLBACKS[2] = rhs, solver.jac, functions
+    previous = getattr(_LOCAL, "callbacks", None)
+    _LOCAL.callbacks = (rhs, solver.jac, functions)
     try:
         code, n_steps = _run(float(solver.t), float(solver.t_bound), solver.y.copy(),
                              solver.D, float(solver.h_abs), int(solver.order),
@@ -280,7 +282,7 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
                              float(solver.newton_tol), times, samples, step_times,
                              step_states, counts, parts, use_kernel)
     finally:
-        _CALLBACKS[:] = previous
+        _LOCAL.callbacks = previous
     solver.nfev += int(counts[0])
     solver.nlu += int(counts[2])  # (scipy's wrapped jac counts njev itself)
     if code == TOO_SMALL_STEP:

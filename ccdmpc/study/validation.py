@@ -96,8 +96,10 @@ def audit_table(audit: dict) -> list[str]:
              ("generator generating", audit.get("generator_generating_MJ")),
              ("generator motoring", audit.get("generator_motoring_MJ"))]
     lines = ["## Energy audit", "",
-             "Integrated over each hold's start, its 0.01 s samples and every accepted BDF "
-             "step; stored energy from the end states (`metrics.json` `energy_audit`).", "",
+             "Integrated over each hold's start, every accepted BDF step, J_en's samples and "
+             "one middle sample of each longer interval (quadratic panels, "
+             "`ccdmpc/closedloop/hold_nodes.py`); stored energy from the end states "
+             "(`metrics.json` `energy_audit`).", "",
              "| quantity | MJ |", "|---|---|"]
     lines += [f"| {name} | {_fmt(value)} |" for name, value in rows]
     lines += ["", "| check | value |", "|---|---|",
