@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ccdmpc.closedloop.hold_nodes import _middle_samples, node_weights
+from ccdmpc.closedloop.hold_nodes import node_weights, select_points
 
 
 def test_simpson_weights_at_the_middle():
@@ -44,16 +44,45 @@ def test_no_interior_is_the_trapezoid_rule():
     assert w @ f == pytest.approx(np.trapezoid(f, t), rel=1e-14)
 
 
+def _middle(base, samples):
+    """The middle samples select_points picks for nodes ``base`` (its start, then steps)."""
+    source, is_node, weights, _, _ = select_points(
+        float(base[0]), samples, np.zeros(samples.size, bool), np.asarray(base[1:], float),
+        False)
+    picked = [samples[k] for k in source[is_node] if 0 <= k < samples.size]
+    return np.array(picked), weights
+
+
 def test_middle_samples_pick_the_nearest_sample_in_the_middle_third():
     base = np.array([0.0, 0.005, 0.1, 0.135, 1.0])
     samples = np.round(np.arange(1, 101) * 0.01, 10)  # 0.01 .. 1.0
-    pick = _middle_samples(base, samples)
-    chosen = samples[pick]
+    chosen, weights = _middle(base, samples)
     # [0, 0.005]: none inside; [0.005, 0.1]: 0.05 (middle 0.0525 -> 0.05);
     # [0.1, 0.135]: 0.11, 0.12, 0.13 at r = 0.29, 0.57, 0.86 -> 0.12;
-    # [0.135, 1.0]: middle 0.5675 -> 0.57
+    # [0.135, 1.0]: middle 0.5675 -> 0.57 (1.0 is the last step: a node, not a sample)
     np.testing.assert_allclose(chosen, [0.05, 0.12, 0.57], atol=1e-12)
-    # a sample that is a base node is never interior, and an off-middle one is refused
-    assert _middle_samples(np.array([0.0, 0.01, 0.1]), np.array([0.01, 0.02])).size == 0
+    nodes = np.array([0.0, 0.005, 0.05, 0.1, 0.12, 0.135, 0.57, 1.0])
+    interior = np.isin(nodes, [0.05, 0.12, 0.57])
+    np.testing.assert_array_equal(weights, node_weights(nodes, interior))
+    # a sample that is a node is never interior, and an off-middle one is refused
+    assert _middle(np.array([0.0, 0.01, 0.1]), np.array([0.01, 0.02]))[0].size == 0
     # the nearest sample to the middle of [0, 0.1] is 0.08 here, at r = 0.8: refused
-    assert _middle_samples(np.array([0.0, 0.1]), np.array([0.01, 0.08])).size == 0
+    assert _middle(np.array([0.0, 0.1]), np.array([0.01, 0.08]))[0].size == 0
+
+
+def test_select_points_keeps_energy_samples_and_steps_as_nodes_and_the_start_first():
+    samples = np.array([0.25, 0.5, 0.75, 1.0])
+    energy = np.array([False, True, False, True])
+    steps = np.array([0.1, 0.5, 1.0])  # two fall on samples: the sample is kept
+    source, is_node, weights, energy_rows, rows = select_points(0.0, samples, energy, steps,
+                                                                True)
+    times = np.concatenate([[0.0], samples, steps])[source + 1]
+    np.testing.assert_array_equal(times, [0.0, 0.1, 0.25, 0.5, 0.75, 1.0])
+    assert source[0] == -1 and source[3] == 1 and source[5] == 3  # samples win the ties
+    np.testing.assert_array_equal(rows, [2, 3, 4, 5])  # full samples: every sample's row
+    node_t = times[is_node]
+    np.testing.assert_array_equal(node_t[energy_rows], [0.5, 1.0])
+    # [0.1, 0.5] holds 0.25 at r = 0.375 (a panel); [0.5, 1.0] holds 0.75 at r = 0.5
+    np.testing.assert_array_equal(node_t, times)
+    assert weights @ np.ones(node_t.size) == pytest.approx(1.0, rel=1e-14)
+    assert weights @ node_t**2 == pytest.approx(1 / 3 - (0.1**3 / 3 - 0.1**2 * 0.05), rel=1e-12)

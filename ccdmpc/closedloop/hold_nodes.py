@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ccdmpc.model.plant import HoldResult, Plant
@@ -65,6 +66,7 @@ class HoldPoints:
     energy_rows: np.ndarray
 
 
+@numba.njit(cache=True)
 def node_weights(t: np.ndarray, interior: np.ndarray) -> np.ndarray:
     """Quadrature weights over nodes ``t`` (increasing); ``interior`` marks the nodes that
     are the middle node of a three-node panel (never the first or last node).
@@ -74,45 +76,138 @@ def node_weights(t: np.ndarray, interior: np.ndarray) -> np.ndarray:
     times ``b - a`` (Simpson's 1/6, 4/6, 1/6 at ``r = 1/2``); every other interval gets
     the trapezoid rule.
     """
-    t = np.asarray(t, float)
-    interior = np.asarray(interior, bool)
-    w = np.zeros(t.size)
-    h = np.diff(t)
-    in_panel = interior[:-1] | interior[1:]  # interval k..k+1 is half of a panel
-    half = np.where(in_panel, 0.0, 0.5 * h)
-    w[:-1] += half
-    w[1:] += half
-    k = np.flatnonzero(interior)
-    if k.size:
-        a, s, b = t[k - 1], t[k], t[k + 1]
-        span = b - a
-        r = (s - a) / span
-        w[k - 1] += span * (0.5 - 1.0 / (6.0 * r))
-        w[k] += span / (6.0 * r * (1.0 - r))
-        w[k + 1] += span * (1.0 / 3.0 - 0.5 * r) / (1.0 - r)
+    m = t.size
+    w = np.zeros(m)
+    for k in range(m - 1):  # trapezoids: interval k..k+1 unless it is half of a panel
+        half = 0.0 if (interior[k] or interior[k + 1]) else 0.5 * (t[k + 1] - t[k])
+        w[k] += half
+    for k in range(m - 1):
+        half = 0.0 if (interior[k] or interior[k + 1]) else 0.5 * (t[k + 1] - t[k])
+        w[k + 1] += half
+    for side in range(3):  # panels: all starts, then all middles, then all ends (numpy's order)
+        for k in range(1, m - 1):
+            if not interior[k]:
+                continue
+            a, s, b = t[k - 1], t[k], t[k + 1]
+            span = b - a
+            r = (s - a) / span
+            if side == 0:
+                w[k - 1] += span * (0.5 - 1.0 / (6.0 * r))
+            elif side == 1:
+                w[k] += span / (6.0 * r * (1.0 - r))
+            else:
+                w[k + 1] += span * (1.0 / 3.0 - 0.5 * r) / (1.0 - r)
     return w
 
 
-def _member(sorted_values: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Whether each of ``x`` is one of ``sorted_values`` (increasing), exactly."""
-    k = np.minimum(np.searchsorted(sorted_values, x), max(sorted_values.size - 1, 0))
-    return sorted_values[k] == x if sorted_values.size else np.zeros(x.size, bool)
+@numba.njit(cache=True)
+def _sorted_union(times, kinds):
+    """Stable time order of ``times`` (ties keep their input order, which is their
+    precedence), then the first of each run of equal times: (times, kinds)."""
+    order = np.argsort(times, kind="mergesort")
+    out_t = np.empty(times.size)
+    out_k = np.empty(times.size, dtype=np.int64)
+    m = 0
+    for q in order:
+        if m == 0 or times[q] != out_t[m - 1]:
+            out_t[m] = times[q]
+            out_k[m] = kinds[q]
+            m += 1
+    return out_t[:m], out_k[:m]
 
 
-def _middle_samples(base: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """Per interval of ``base`` (increasing) with samples strictly inside, the index of
-    the sample nearest its middle, if that lies in the interval's middle third."""
-    k = np.searchsorted(base, samples, side="right") - 1
-    idx = np.flatnonzero((k >= 0) & (k < base.size - 1) & (base[np.maximum(k, 0)] != samples))
-    if idx.size == 0:
-        return idx
-    ki = k[idx]
-    a = base[ki]
-    r = (samples[idx] - a) / (base[ki + 1] - a)
-    order = np.lexsort((np.abs(r - 0.5), ki))  # by interval, nearest the middle first
-    first = order[np.r_[True, ki[order][1:] != ki[order][:-1]]]
-    keep = (r[first] >= _MIDDLE[0]) & (r[first] <= _MIDDLE[1])
-    return idx[first[keep]]
+@numba.njit(cache=True)
+def select_points(t0, sample_t, energy, step_t, full_samples):
+    """Which points of one hold are evaluated and how the nodes are weighted.
+
+    The points are ``t0``, the samples and the steps, each named by a source code: -1 the
+    start, ``i`` sample ``i``, ``n_samples + j`` step ``j`` (a tie keeps the start, then
+    the sample). Returns ``(source, is_node, weights, energy_rows, sample_rows)`` over the
+    evaluated points in time order: the nodes are the start, J_en's samples, the steps
+    and the middle samples (per base interval with samples strictly inside, the one nearest its
+    middle, if it lies in the interval's middle third), weighted by
+    :func:`node_weights`; ``energy_rows`` are J_en's samples among the nodes and
+    ``sample_rows`` (with ``full_samples``) every sample among the points.
+    """
+    ns = sample_t.size
+    n_energy = 0
+    for i in range(ns):
+        if energy[i]:
+            n_energy += 1
+    times = np.empty(1 + n_energy + step_t.size)
+    kinds = np.empty(times.size, dtype=np.int64)
+    times[0], kinds[0] = t0, -1
+    m = 1
+    for i in range(ns):
+        if energy[i]:
+            times[m], kinds[m] = sample_t[i], i
+            m += 1
+    for j in range(step_t.size):
+        times[m], kinds[m] = step_t[j], ns + j
+        m += 1
+    base, base_kind = _sorted_union(times, kinds)
+    # the middle sample of each base interval: nearest its middle, in its middle third
+    best = np.full(base.size, -1, dtype=np.int64)
+    best_off = np.full(base.size, np.inf)
+    best_r = np.zeros(base.size)
+    k = 0
+    for i in range(ns):
+        s = sample_t[i]
+        while k + 1 < base.size and base[k + 1] <= s:
+            k += 1
+        if k >= base.size - 1 or base[k] == s or s < base[0]:
+            continue
+        a = base[k]
+        r = (s - a) / (base[k + 1] - a)
+        off = abs(r - 0.5)
+        if off < best_off[k]:
+            best_off[k], best[k], best_r[k] = off, i, r
+    middle = np.zeros(ns, dtype=np.bool_)
+    for k in range(base.size):
+        if best[k] >= 0 and _MIDDLE[0] <= best_r[k] <= _MIDDLE[1]:
+            middle[best[k]] = True
+    # the evaluated points: the start, the samples needed, the steps
+    times = np.empty(1 + ns + step_t.size)
+    kinds = np.empty(times.size, dtype=np.int64)
+    times[0], kinds[0] = t0, -1
+    m = 1
+    for i in range(ns):
+        if full_samples or energy[i] or middle[i]:
+            times[m], kinds[m] = sample_t[i], i
+            m += 1
+    for j in range(step_t.size):
+        times[m], kinds[m] = step_t[j], ns + j
+        m += 1
+    all_t, source = _sorted_union(times[:m], kinds[:m])
+    # nodes among them: a base time or a middle sample's time
+    is_node = np.zeros(all_t.size, dtype=np.bool_)
+    interior = np.zeros(all_t.size, dtype=np.bool_)
+    kb = 0
+    for q in range(all_t.size):
+        while kb < base.size and base[kb] < all_t[q]:
+            kb += 1
+        if kb < base.size and base[kb] == all_t[q]:
+            is_node[q] = True
+        src = source[q]
+        if 0 <= src < ns and middle[src] and not is_node[q]:
+            is_node[q] = True
+            interior[q] = True
+    node_t = all_t[is_node]
+    weights = node_weights(node_t, interior[is_node])
+    energy_rows = np.empty(n_energy, dtype=np.int64)
+    sample_rows = np.empty(ns if full_samples else 0, dtype=np.int64)
+    e = 0
+    node = 0
+    for q in range(all_t.size):
+        src = source[q]
+        if full_samples and 0 <= src < ns:
+            sample_rows[src] = q
+        if is_node[q]:
+            if 0 <= src < ns and energy[src]:
+                energy_rows[e] = node
+                e += 1
+            node += 1
+    return source, is_node, weights, energy_rows, sample_rows
 
 
 def _evaluate(plant: Plant, u: np.ndarray, times: np.ndarray, dynamic: np.ndarray):
@@ -156,29 +251,18 @@ def measure_hold(plant: Plant, t0: float, x0: np.ndarray, u: np.ndarray, result:
     step_t = np.zeros(0) if result.step_times is None else np.asarray(result.step_times, float)
     step_xd = np.zeros((0, dyn.size)) if result.step_times is None \
         else np.asarray(result.step_states, float)
-    x0_d = np.asarray(x0, float)[dyn][None, :]
-    # nodes: the start, J_en's samples, the steps; then the middle sample of each interval
-    base = np.unique(np.concatenate([[float(t0)], s_t[energy_samples], step_t]))
-    middle = np.zeros(s_t.size, bool)
-    middle[_middle_samples(base, s_t)] = True
-    sampled = np.ones(s_t.size, bool) if full_samples else (energy_samples | middle)
-    # one evaluation over the union (a sample's interpolated state wins over a step's
-    # at the same time, as the samples come first)
-    all_t, first = np.unique(np.concatenate([[float(t0)], s_t[sampled], step_t]),
-                             return_index=True)
-    all_xd = np.concatenate([x0_d, s_xd[sampled], step_xd])[first]
-    all_x, all_f = _evaluate(plant, u, all_t, all_xd)
-    middle_t = s_t[middle]
-    is_node = _member(base, all_t) | _member(middle_t, all_t)
-    node_t, node_x, node_f = all_t[is_node], all_x[is_node], all_f[is_node]
-    weights = node_weights(node_t, _member(middle_t, node_t))
+    source, is_node, weights, energy_rows, sample_rows = select_points(
+        float(t0), s_t, energy_samples, step_t, bool(full_samples))
+    stacked = np.concatenate([np.asarray(x0, float)[dyn][None, :], s_xd, step_xd])
+    all_t = np.concatenate([[float(t0)], s_t, step_t])[source + 1]
+    all_x, all_f = _evaluate(plant, u, all_t, stacked[source + 1])
     if full_samples:
-        sample_x = all_x[np.searchsorted(all_t, s_t)]
+        sample_x = all_x[sample_rows]
     else:
         sample_x = np.full((s_t.size, model.n_states), np.nan)
         sample_x[:, dyn] = s_xd
-    energy_rows = np.searchsorted(node_t, s_t[energy_samples])
-    return HoldPoints(s_t, sample_x, node_t, node_x, node_f, weights, energy_rows)
+    return HoldPoints(s_t, sample_x, all_t[is_node], all_x[is_node], all_f[is_node],
+                      weights, energy_rows)
 
 
 __all__ = ["HoldPoints", "measure_hold", "node_weights"]

@@ -307,23 +307,28 @@ class HoldFunctions:
         self.model._x_alg_guess = self.z[self.s.alg].copy()
 
     # -- dense flows (energy audit) -------------------------------------------------
-    def _batch_parameters(self, XD: np.ndarray, XS: np.ndarray) -> np.ndarray:
-        """``psi * alpha`` at each row of dynamic states ``XD`` (sinks ``XS``)."""
+    def _batch_parameters(self, XD: np.ndarray, XS) -> np.ndarray:
+        """``psi * alpha`` at each row of dynamic states ``XD`` (sinks ``XS``: one row per
+        point, or the constant sinks as one vector), a row per point."""
         s = self.s
         k = XD.shape[0]
-        AT = np.repeat(self.a[:, None], k, axis=1)  # edge by point: rows written whole
-        columns = (self.u_list, XD.T, XS.T)  # an input is a scalar (it broadcasts)
+        A = np.empty((k, self.a.size))
+        A[:] = self.a
+        sinks = XS.T if XS.ndim == 2 else XS  # a constant sink is a scalar (it broadcasts)
+        columns = (self.u_list, XD.T, sinks)  # an input is a scalar (it broadcasts)
         for j, function, _, getters, _ in s.state_params:
             args = [columns[src][i] for src, i in getters]
             if j not in s.vectorizes:
                 s.vectorizes[j] = _vectorizes(function, args, k)
             if s.vectorizes[j]:
-                AT[j] = function(*args)
+                values = function(*args)
             else:
                 scalar = np.frompyfunc(function, len(args), 1)
-                AT[j] = scalar(*[np.asarray(v, dtype=float).tolist() for v in args])
-            AT[j] *= self.psi[j]
-        return np.ascontiguousarray(AT.T)  # a row per point, as the kernel reads it
+                values = scalar(*[np.broadcast_to(np.asarray(v, dtype=float), (k,)).tolist()
+                                  for v in args])
+            A[:, j] = values
+            A[:, j] *= self.psi[j]
+        return A
 
     def states_and_flows(self, XD: np.ndarray, times: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray]:
@@ -336,12 +341,12 @@ class HoldFunctions:
         n = model.n_states
         XD = np.asarray(XD, dtype=float)
         if self.constant_sinks:
-            XS = np.repeat(self.z[None, n:], XD.shape[0], axis=0)
+            XS = self.z[n:].copy()  # one vector for every point
         else:
             XS = np.array([model.sink_values(t) for t in times])
         if not s.supported or self.lu is None:
-            pairs = [model.full_state_and_flows(xd, self.u, xs) for xd, xs in zip(XD, XS,
-                                                                                 strict=True)]
+            pairs = [model.full_state_and_flows(xd, self.u, self._sinks_at(XS, p))
+                     for p, xd in enumerate(XD)]
             return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
         Z = np.empty((XD.shape[0], n + model.n_sinks))
         Z[:, s.alg] = self.z[s.alg]
@@ -355,8 +360,13 @@ class HoldFunctions:
                                    s.n_algebraic_contributions, *self._sparse_lu,
                                    _TOL, s.e_tails, s.e_heads, s.e_inputs, s.e_coef, n, flows)
         for p in np.flatnonzero(~ok):
-            Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u, XS[p])
+            Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u, self._sinks_at(XS, p))
         return Z[:, :n], flows
+
+    @staticmethod
+    def _sinks_at(XS: np.ndarray, p: int) -> np.ndarray:
+        """The sinks at point ``p`` (``XS`` a row per point, or one constant vector)."""
+        return XS[p] if XS.ndim == 2 else XS
 
 
 __all__ = ["AlgebraicSolveError", "HoldFunctions"]
