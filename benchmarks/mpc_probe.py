@@ -94,9 +94,10 @@ def probe(until_s: float, save: str | None = None, cpu: bool = False) -> dict:
     for cls in _controller_classes():
         real = cls.__dict__["solve"]
 
-        def timed(self, lin, x, u, reference, sinks, _real=real):
+        # (lin, x, u, reference, sinks), and phi_3 too in checkouts before session 5
+        def timed(self, lin, x, u, reference, sinks, *weight, _real=real):
             t0 = time.perf_counter()
-            plan = _real(self, lin, x, u, reference, sinks)
+            plan = _real(self, lin, x, u, reference, sinks, *weight)
             wall = time.perf_counter() - t0
             solve_s = plan.solve_s if not cpu or hasattr(self, "last_timing") \
                 else record["clarabel"]
