@@ -117,41 +117,37 @@ def _sorted_union(times, kinds):
 
 
 @numba.njit(cache=True)
-def select_points(t0, sample_t, energy, step_t, full_samples):
-    """Which points of one hold are evaluated and how the nodes are weighted.
-
-    The points are ``t0``, the samples and the steps, each named by a source code: -1 the
-    start, ``i`` sample ``i``, ``n_samples + j`` step ``j`` (a tie keeps the start, then
-    the sample). Returns ``(source, is_node, weights, energy_rows, sample_rows)`` over the
-    evaluated points in time order: the nodes are the start, J_en's samples, the steps
-    and the middle samples (per base interval with samples strictly inside, the one nearest its
-    middle, if it lies in the interval's middle third), weighted by
-    :func:`node_weights`; ``energy_rows`` are J_en's samples among the nodes and
-    ``sample_rows`` (with ``full_samples``) every sample among the points.
-    """
+def _candidates(t0, sample_t, take, step_t):
+    """The start, the samples where ``take``, the steps: (times, source codes), in the
+    order of their precedence at equal times (see :func:`select_points`)."""
     ns = sample_t.size
-    n_energy = 0
+    n_take = 0
     for i in range(ns):
-        if energy[i]:
-            n_energy += 1
-    times = np.empty(1 + n_energy + step_t.size)
+        if take[i]:
+            n_take += 1
+    times = np.empty(1 + n_take + step_t.size)
     kinds = np.empty(times.size, dtype=np.int64)
     times[0], kinds[0] = t0, -1
     m = 1
     for i in range(ns):
-        if energy[i]:
+        if take[i]:
             times[m], kinds[m] = sample_t[i], i
             m += 1
     for j in range(step_t.size):
         times[m], kinds[m] = step_t[j], ns + j
         m += 1
-    base, base_kind = _sorted_union(times, kinds)
-    # the middle sample of each base interval: nearest its middle, in its middle third
+    return _sorted_union(times, kinds)
+
+
+@numba.njit(cache=True)
+def _middle_samples(base, sample_t):
+    """Per interval of ``base`` with samples strictly inside, the sample nearest its
+    middle (the first of equals), if it lies in the interval's middle third: a mask."""
     best = np.full(base.size, -1, dtype=np.int64)
     best_off = np.full(base.size, np.inf)
     best_r = np.zeros(base.size)
     k = 0
-    for i in range(ns):
+    for i in range(sample_t.size):
         s = sample_t[i]
         while k + 1 < base.size and base[k + 1] <= s:
             k += 1
@@ -162,42 +158,47 @@ def select_points(t0, sample_t, energy, step_t, full_samples):
         off = abs(r - 0.5)
         if off < best_off[k]:
             best_off[k], best[k], best_r[k] = off, i, r
-    middle = np.zeros(ns, dtype=np.bool_)
+    middle = np.zeros(sample_t.size, dtype=np.bool_)
     for k in range(base.size):
         if best[k] >= 0 and _MIDDLE[0] <= best_r[k] <= _MIDDLE[1]:
             middle[best[k]] = True
-    # the evaluated points: the start, the samples needed, the steps
-    times = np.empty(1 + ns + step_t.size)
-    kinds = np.empty(times.size, dtype=np.int64)
-    times[0], kinds[0] = t0, -1
-    m = 1
-    for i in range(ns):
-        if full_samples or energy[i] or middle[i]:
-            times[m], kinds[m] = sample_t[i], i
-            m += 1
-    for j in range(step_t.size):
-        times[m], kinds[m] = step_t[j], ns + j
-        m += 1
-    all_t, source = _sorted_union(times[:m], kinds[:m])
-    # nodes among them: a base time or a middle sample's time
+    return middle
+
+
+@numba.njit(cache=True)
+def select_points(t0, sample_t, energy, step_t, full_samples):
+    """Which points of one hold are evaluated and how the nodes are weighted.
+
+    The points are ``t0``, the samples and the steps, each named by a source code: -1 the
+    start, ``i`` sample ``i``, ``n_samples + j`` step ``j`` (a tie keeps the start, then
+    the sample). Returns ``(source, is_node, weights, energy_rows, sample_rows)`` over the
+    evaluated points in time order: the nodes are the start, J_en's samples, the steps
+    and the middle samples (per base interval with samples strictly inside, the one
+    nearest its middle, if it lies in the interval's middle third), weighted by
+    :func:`node_weights`; ``energy_rows`` are J_en's samples among the nodes and
+    ``sample_rows`` (with ``full_samples``) every sample among the points.
+    """
+    ns = sample_t.size
+    base, _ = _candidates(t0, sample_t, energy, step_t)
+    middle = _middle_samples(base, sample_t)
+    take = middle | energy
+    if full_samples:
+        take[:] = True
+    all_t, source = _candidates(t0, sample_t, take, step_t)
     is_node = np.zeros(all_t.size, dtype=np.bool_)
     interior = np.zeros(all_t.size, dtype=np.bool_)
     kb = 0
-    for q in range(all_t.size):
+    for q in range(all_t.size):  # a base time, or a middle sample's
         while kb < base.size and base[kb] < all_t[q]:
             kb += 1
-        if kb < base.size and base[kb] == all_t[q]:
-            is_node[q] = True
+        is_node[q] = kb < base.size and base[kb] == all_t[q]
         src = source[q]
         if 0 <= src < ns and middle[src] and not is_node[q]:
-            is_node[q] = True
-            interior[q] = True
-    node_t = all_t[is_node]
-    weights = node_weights(node_t, interior[is_node])
-    energy_rows = np.empty(n_energy, dtype=np.int64)
+            is_node[q] = interior[q] = True
+    weights = node_weights(all_t[is_node], interior[is_node])
+    energy_rows = np.empty(np.count_nonzero(energy), dtype=np.int64)
     sample_rows = np.empty(ns if full_samples else 0, dtype=np.int64)
-    e = 0
-    node = 0
+    e = node = 0
     for q in range(all_t.size):
         src = source[q]
         if full_samples and 0 <= src < ns:
