@@ -16,9 +16,10 @@ Two sets of points, because they need different things:
 The nodes come with quadrature weights (:func:`node_weights`): an interval with a
 sample inside is integrated by the quadratic through its three nodes (Simpson's rule
 when the sample is the exact middle), the others by the trapezoid rule. Short intervals
-are BDF's steps on a transient, long ones its steps where the flows are smooth, so this
-is as accurate as the trapezoid rule over every sample and step with about half the
-evaluations.
+are BDF's steps on a transient, long ones its steps where the flows are smooth. Over the
+full UDDS (base design) this gave the balance residual of the trapezoid rule over every
+sample and step (8.8e-6 of the supplied energy) with about 100 instead of 170
+evaluations a hold.
 """
 
 from __future__ import annotations
