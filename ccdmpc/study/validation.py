@@ -71,7 +71,9 @@ def write_validation_report(out_root: Path, metrics: dict, manifest: Path,
                   "changes); `base` is the run above. SOC range from the 1 s hold ends.", "",
                   *variants_table(runs), "", "## Robustness to the integrator tolerance", "",
                   "Relative change of each figure when the plant's rtol = atol goes from "
-                  "1e-5 to 1e-6.", "", *robustness_table(runs), ""]
+                  "1e-5 to the rerun's value (the controller issue's check is the 1e-6 "
+                  "rerun; the others show how much of it is chance).", "",
+                  *robustness_table(runs), ""]
     lines += [*reference.validation_notes]
     path = out_root / "validation.md"
     path.write_text("\n".join(lines) + "\n")

@@ -87,20 +87,49 @@ def _relative(a, b) -> float:
     return abs(a - b) / max(abs(b), 1e-300)
 
 
-def robustness_table(runs: dict[str, dict]) -> list[str]:
-    """Each ``<stem>_rtol_1e-6`` run against ``<stem>`` (``base`` is the validation run)."""
+_RERUN = "_rtol_"
+_FIGURES = ("J_st", "J_en", "mean_abs_speed_error_mph")
+
+
+def _reruns(runs: dict[str, dict]) -> dict[str, list[tuple[float, str]]]:
+    """``{stem: [(rtol, name), ...]}`` of every ``<stem>_rtol_<rtol>`` run whose ``<stem>``
+    ran too (``base`` is the validation run), by increasing rtol."""
+    out: dict[str, list[tuple[float, str]]] = {}
+    for name in runs:
+        stem, sep, tol = name.rpartition(_RERUN)
+        if not sep or stem not in runs:
+            continue
+        try:
+            out.setdefault(stem, []).append((float(tol), name))
+        except ValueError:
+            continue
+    return {stem: sorted(rows) for stem, rows in out.items()}
+
+
+def robustness_table(runs: dict[str, dict], limit: float = 0.03) -> list[str]:
+    """Each ``<stem>_rtol_<rtol>`` rerun against ``<stem>`` (a row each), then per stem the
+    largest change over its reruns and how many stay within ``limit`` in every figure."""
     lines = ["| rerun | of | J_st | J_en | mean error | J_sc (abs. diff) |",
              "|---|---|---|---|---|---|"]
-    for name, tight in runs.items():
-        if not name.endswith("_rtol_1e-6"):
-            continue
-        stem = name[: -len("_rtol_1e-6")]
-        loose = runs.get(stem)
-        if loose is None:
-            continue
-        cells = [f"{100 * _relative(tight.get(k), loose.get(k)):.1f} %"
-                 for k in ("J_st", "J_en", "mean_abs_speed_error_mph")]
-        jsc = [tight.get("J_sc"), loose.get("J_sc")]
-        diff = abs(jsc[0] - jsc[1]) if None not in jsc else float("nan")
-        lines.append(f"| {name} | {stem} | " + " | ".join(cells) + f" | {diff:.3g} |")
+    spread = []
+    for stem, rows in _reruns(runs).items():
+        loose = runs[stem]
+        worst = [0.0] * len(_FIGURES)
+        within = 0
+        for _, name in rows:
+            tight = runs[name]
+            changes = [_relative(tight.get(k), loose.get(k)) for k in _FIGURES]
+            worst = [max(w, c) for w, c in zip(worst, changes, strict=True)]
+            within += all(c <= limit for c in changes)
+            jsc = [tight.get("J_sc"), loose.get("J_sc")]
+            diff = abs(jsc[0] - jsc[1]) if None not in jsc else float("nan")
+            lines.append(f"| {name} | {stem} | "
+                         + " | ".join(f"{100 * c:.1f} %" for c in changes) + f" | {diff:.3g} |")
+        spread.append(f"| {stem} | {len(rows)} | "
+                      + " | ".join(f"{100 * w:.1f} %" for w in worst)
+                      + f" | {within} of {len(rows)} |")
+    lines += ["", f"Largest change over each run's reruns, and how many reruns stay within "
+              f"{100 * limit:.0f} % in every figure:", "",
+              "| run | reruns | J_st | J_en | mean error | within |",
+              "|---|---|---|---|---|---|", *spread]
     return lines
