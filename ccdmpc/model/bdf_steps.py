@@ -42,7 +42,7 @@ from ccdmpc.model.sparse_lu import factor_newton_matrix
 #: runs in the loop.
 _LOCAL = threading.local()
 #: Outcome codes of the loop.
-OK, TOO_SMALL_STEP, FAILED_CALLBACK = 0, 1, 2
+OK, TOO_SMALL_STEP, TOO_MANY_STEPS = 0, 1, 2
 
 
 #: What :func:`_python` does: the right-hand side callable, or one step of
@@ -143,7 +143,7 @@ def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, ga
     n_steps = 0
     while t < t_bound:  # scipy: status "running" until t reaches t_bound
         if n_steps >= step_times.size:
-            return FAILED_CALLBACK, n_steps
+            return TOO_MANY_STEPS, n_steps
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         if h_abs > max_step:
             change_D(D, order, max_step / h_abs)
