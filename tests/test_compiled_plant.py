@@ -226,3 +226,16 @@ def test_holds_in_two_threads_equal_the_same_holds_in_turn(points):
         assert a.success and b.success
         np.testing.assert_array_equal(a.x, b.x)
         np.testing.assert_array_equal(a.samples, b.samples)
+
+
+def test_a_hold_that_needs_more_steps_than_allowed_fails_with_a_message():
+    def rhs(t, y):
+        return -y
+
+    def jac(t, y):
+        return -np.eye(y.size)
+
+    solver = CompiledBDF(rhs, 0.0, np.ones(2), 1.0, rhs=rhs, jac=jac, rtol=1e-8, atol=1e-8)
+    ok, message, times, states, samples = run_steps(solver, None, max_steps=3)
+    assert not ok and message == "more than 3 steps in one hold"
+    assert times is None and states is None and samples is None
