@@ -52,10 +52,10 @@ RHS, PARAMETERS, SOLVE, PYTHON_NEWTON = 0, 1, 2, 3
 
 def _hook(kind, t, y, f):
     rhs, _, functions = _LOCAL.callbacks
+    if kind == PARAMETERS:  # the common one: every right-hand side of a compiled hold
+        return functions.set_point(t, y)
     if kind == RHS:
         f[:] = rhs(t, y)
-    elif kind == PARAMETERS:
-        return bool(functions.set_point(t, y))
     elif kind == SOLVE:
         functions._solve(y, f)
     else:

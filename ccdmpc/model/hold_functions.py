@@ -272,7 +272,10 @@ class HoldFunctions:
         algebraic LU of this input is known)."""
         if not self.constant_sinks:
             self._set_sinks(t)
-        self._parameters(xd.tolist())
+        xd_list = xd.tolist()  # _parameters, inlined: this runs at every right-hand side
+        self.sources[1] = xd_list
+        self.s.evaluate(xd_list, self.u_list, self.sources[2], self.a, self.c, self.psi,
+                        self.psi_c)
         return self.lu is not None
 
     # -- what BDF calls ------------------------------------------------------------

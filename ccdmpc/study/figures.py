@@ -6,15 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ccdmpc.closedloop.cycle import MPS_TO_MPH  # noqa: E402
-from ccdmpc.closedloop.record import ClosedLoopResult  # noqa: E402
-from ccdmpc.mpc.spec import ControlSpec  # noqa: E402
+from ccdmpc.closedloop.cycle import MPS_TO_MPH
+from ccdmpc.closedloop.record import ClosedLoopResult
+from ccdmpc.mpc.spec import ControlSpec
 
 
 @dataclass(frozen=True)
@@ -50,8 +47,9 @@ def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path
     bounds = {b.state: b for b in spec.bounds}
     chosen = list(states) if states is not None else list(bounds)[:5]
     panels = [spec.tracked.state, *chosen]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, style.panel_height_in * len(panels)),
-                             sharex=True)
+    # a Figure of its own (no pyplot: nothing global, and its import is not needed)
+    fig = Figure(figsize=(8, style.panel_height_in * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True)
     axes = np.atleast_1d(axes)
     scale = spec.tracked.reference_per_cycle_unit
     first = next(iter(runs.values()))
@@ -85,7 +83,6 @@ def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
