@@ -139,6 +139,20 @@ def rhs_kernel(xd, z, P, idx, ints, floats, tol, work, dx):
     return True
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _weight(floats, a, u, ints, k):
+    """Contribution ``k``'s sign times its edge's ``psi * alpha`` times its input (if any)."""
+    inp = ints[4, k]
+    return floats[k, 0] * a[ints[1, k]] * (u[inp] if inp >= 0 else 1.0)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _partials(floats, k, t, h):
+    """The partials of contribution ``k``'s polynomial in its tail ``t`` and head ``h``."""
+    return (floats[k, 2] + floats[k, 4] * h + 2.0 * floats[k, 5] * t
+            + 3.0 * floats[k, 6] * t * t, floats[k, 3] + floats[k, 4] * t)
+
+
 @numba.njit(cache=True, nogil=True)
 def algebraic_jacobian(z, u, a, ints, floats, n_ac, alg_pos, out):
     """``df_a/dx_a`` at ``z`` into ``out`` (``alg_pos``: a state's algebraic position or -1;
@@ -147,17 +161,13 @@ def algebraic_jacobian(z, u, a, ints, floats, n_ac, alg_pos, out):
     n = alg_pos.size
     for k in range(n_ac):
         r = alg_pos[ints[0, k]]
-        t = z[ints[2, k]]
-        h = z[ints[3, k]]
-        inp = ints[4, k]
-        w = floats[k, 0] * a[ints[1, k]] * (u[inp] if inp >= 0 else 1.0)
-        tail = ints[2, k]
-        head = ints[3, k]
+        tail, head = ints[2, k], ints[3, k]
+        w = _weight(floats, a, u, ints, k)
+        d_tail, d_head = _partials(floats, k, z[tail], z[head])
         if tail < n and alg_pos[tail] >= 0:
-            out[r, alg_pos[tail]] += w * (floats[k, 2] + floats[k, 4] * h
-                                          + 2.0 * floats[k, 5] * t + 3.0 * floats[k, 6] * t * t)
+            out[r, alg_pos[tail]] += w * d_tail
         if head < n and alg_pos[head] >= 0:
-            out[r, alg_pos[head]] += w * (floats[k, 3] + floats[k, 4] * t)
+            out[r, alg_pos[head]] += w * d_head
 
 
 @numba.njit(cache=True, nogil=True)
@@ -186,20 +196,15 @@ def jacobian_kernel(z, u, a, c, dc, f, ints, floats, g_rows, g_cols, g_contrib, 
         jx[g_rows[q], g_cols[q]] = 0.0
     total = 0.0  # of every assembled term: not finite when one is not
     for k in range(m):
-        t = z[ints[2, k]]
-        h = z[ints[3, k]]
-        inp = ints[4, k]
-        w = floats[k, 0] * a[ints[1, k]] * (u[inp] if inp >= 0 else 1.0)
-        r = ints[0, k]
-        tail = ints[2, k]
-        head = ints[3, k]
+        r, tail, head = ints[0, k], ints[2, k], ints[3, k]
+        w = _weight(floats, a, u, ints, k)
+        d_tail, d_head = _partials(floats, k, z[tail], z[head])
         if tail < n:
-            v = w * (floats[k, 2] + floats[k, 4] * h + 2.0 * floats[k, 5] * t
-                     + 3.0 * floats[k, 6] * t * t)
+            v = w * d_tail
             jx[r, tail] += v
             total += v
         if head < n:
-            v = w * (floats[k, 3] + floats[k, 4] * t)
+            v = w * d_head
             jx[r, head] += v
             total += v
     for q in range(g_rows.size):
