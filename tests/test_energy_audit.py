@@ -102,7 +102,7 @@ def hev_600s():
     nodes = []
     original = EnergyAudit.add_hold
 
-    def capture(self, times, states, flows, weights=None):
+    def capture(self, times, states, flows, weights):
         nodes.append((np.array(states), np.array(flows)))
         return original(self, times, states, flows, weights)
 

@@ -1,9 +1,10 @@
 """Where a closed-loop run's energy went: a boundary balance integrated densely.
 
-Per input hold, the edge flows are evaluated at the hold's start (right after the input
-jump, so flows that jump with the input are counted on the correct side), at every
-objective sample (``dt_e``, 0.01 s by default) and at every accepted integrator step, and
-integrated with the trapezoid rule over these nodes. The steps matter: an input jump starts
+Per input hold, the edge flows are evaluated at the hold's nodes (its start, right after
+the input jump, so flows that jump with the input are counted on the correct side; every
+accepted integrator step; J_en's samples; one middle sample of each longer interval) and
+integrated with their quadrature weights (:mod:`ccdmpc.closedloop.hold_nodes`: quadratic
+panels and trapezoids). The steps matter: an input jump starts
 sub-millisecond electrical transients (the driveline power can fall by a fifth in 0.3 ms),
 and a one-way clutch that locks mid-hold is a microsecond event; BDF's steps cluster there.
 Stored energy comes from the initial and final states
@@ -27,20 +28,6 @@ from ccdmpc.model.energy import (
 from ccdmpc.model.graph_model import GraphModel
 
 MJ = 1e-6
-
-
-def hold_integral(t: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Trapezoid integral over one hold's nodes (its start, samples and integrator steps)."""
-    return np.trapezoid(values, x=t, axis=0)
-
-
-def trapezoid_weights(t: np.ndarray) -> np.ndarray:
-    """Weights ``w`` with ``w @ values`` the trapezoid integral of ``values`` over ``t``."""
-    dt = 0.5 * np.diff(t)
-    w = np.zeros(t.size)
-    w[:-1] += dt
-    w[1:] += dt
-    return w
 
 
 def _selector(model: GraphModel, labels, sign: np.ndarray | None = None) -> np.ndarray:
@@ -119,20 +106,19 @@ class EnergyAudit:
                                     "charge_squared", "time"), 0.0)
 
     def add_hold(self, times: np.ndarray, states: np.ndarray, flows: np.ndarray,
-                 weights: np.ndarray | None = None) -> None:
+                 weights: np.ndarray) -> None:
         """Integrate one hold: ``times`` (k,), full ``states`` (k, n), edge ``flows`` (k, m).
 
         The first row is the hold's start, evaluated with the hold's input. Every
         integrand is one column of a single product with the flows, integrated as one
         weighted sum: ``weights`` (k,), s, are the nodes' quadrature weights
-        (:func:`ccdmpc.closedloop.hold_nodes.node_weights`), by default the trapezoid
-        rule's (:func:`trapezoid_weights`).
+        (:func:`ccdmpc.closedloop.hold_nodes.node_weights`).
         """
         t = np.asarray(times, float)
         if t.size < 2:
             return
         flows = np.asarray(flows, float)
-        w = trapezoid_weights(t) if weights is None else np.asarray(weights, float)
+        w = np.asarray(weights, float)
         columns = flows @ self._columns
         n = self.totals.size
         self.totals += w @ columns[:, :n]

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ccdmpc.closedloop.energy_audit import hold_integral
-
 
 def _corr(a: np.ndarray, b: np.ndarray) -> float:
     if a.size < 2 or np.std(a) == 0 or np.std(b) == 0:
@@ -57,15 +55,12 @@ class PredictionCheck:
         self._x_start = np.asarray(x_now, float).copy()
         self._current_integral, self._duration = 0.0, 0.0
 
-    def add_hold(self, times: np.ndarray, states: np.ndarray,
-                 weights: np.ndarray | None = None) -> None:
+    def add_hold(self, times: np.ndarray, states: np.ndarray, weights: np.ndarray) -> None:
         """One applied hold: its node ``times`` (from its start), full ``states`` and the
-        nodes' quadrature ``weights`` (default: the trapezoid rule's)."""
+        nodes' quadrature ``weights``, s."""
         if self._open is not None and self.current is not None and len(times) > 1:
             current = np.asarray(states)[:, self.current]
-            self._current_integral += float(
-                hold_integral(np.asarray(times), current) if weights is None
-                else np.asarray(weights) @ current)
+            self._current_integral += float(np.asarray(weights) @ current)
         if self._open is not None and len(times) > 1:
             self._duration += float(times[-1] - times[0])
 

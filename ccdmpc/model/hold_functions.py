@@ -167,7 +167,7 @@ class HoldFunctions:
         self.constant_sinks = not model._sink_functions
         self.z[n:] = xs0
         self.u_list = self.u.tolist()
-        self.sources = [self.u_list, None, xs0.tolist()]
+        self.sink_list = xs0.tolist()
         # P = [psi * alpha per edge | capacitance per state | u | algebraic LU, row-major]
         self.P = np.empty(ne + n + nu + na * na)
         self.a, self.c = self.P[:ne], self.P[ne:ne + n]
@@ -190,17 +190,21 @@ class HoldFunctions:
         self.n_fallback = 0
 
     # -- helpers -------------------------------------------------------------------
-    def _parameters(self, xd_list) -> None:
-        """This point's state-dependent ``psi * alpha`` and capacitances, into ``P``."""
-        self.sources[1] = xd_list
-        self.s.evaluate(xd_list, self.u_list, self.sources[2], self.a, self.c, self.psi,
+    def _parameters(self, t: float, xd: np.ndarray) -> list:
+        """This point's sinks and state-dependent ``psi * alpha`` and capacitances, into
+        ``P``; returns ``xd`` as a list (what the generated functions read)."""
+        if not self.constant_sinks:
+            self._set_sinks(t)
+        xd_list = xd.tolist()
+        self.s.evaluate(xd_list, self.u_list, self.sink_list, self.a, self.c, self.psi,
                         self.psi_c)
+        return xd_list
 
     def _set_sinks(self, t: float) -> None:
         if not self.constant_sinks:
             xs = self.model.sink_values(t)
             self.z[self.model.n_states:] = xs
-            self.sources[2] = xs.tolist()
+            self.sink_list = xs.tolist()
 
     def _set_factorization(self) -> None:
         """Take the algebraic Jacobian's LU at this input (the Python solve caches it)."""
@@ -270,20 +274,13 @@ class HoldFunctions:
     def set_point(self, t: float, xd: np.ndarray) -> bool:
         """The parameters at ``(t, xd)``, into ``P``; whether the kernel may run (the
         algebraic LU of this input is known)."""
-        if not self.constant_sinks:
-            self._set_sinks(t)
-        xd_list = xd.tolist()  # _parameters, inlined: this runs at every right-hand side
-        self.sources[1] = xd_list
-        self.s.evaluate(xd_list, self.u_list, self.sources[2], self.a, self.c, self.psi,
-                        self.psi_c)
+        self._parameters(t, xd)
         return self.lu is not None
 
     # -- what BDF calls ------------------------------------------------------------
     def rhs(self, t: float, xd: np.ndarray) -> np.ndarray:
         """``dx_d/dt`` at time ``t``."""
-        if not self.constant_sinks:
-            self._set_sinks(t)
-        self._parameters(xd.tolist())
+        self._parameters(t, xd)
         dx = np.empty(xd.size)
         self._solve(xd, dx)
         return dx
@@ -291,13 +288,11 @@ class HoldFunctions:
     def jac(self, t: float, xd: np.ndarray) -> np.ndarray:
         """Dense ``d(dx_d/dt)/dx_d`` at time ``t``."""
         s = self.s
-        self._set_sinks(t)
-        xl = xd.tolist()
-        self._parameters(xl)
+        xl = self._parameters(t, xd)
         dx = np.empty(s.dyn.size)
         self._solve(xd, dx)
         grads, dc = self._grads, self._dc  # every slot and curve entry is rewritten
-        s.gradients(xl, self.u_list, self.sources[2], grads, dc, self.psi, self.psi_c)
+        s.gradients(xl, self.u_list, self.sink_list, grads, dc, self.psi, self.psi_c)
         out = np.empty((s.dyn.size, s.dyn.size))
         if not jacobian_kernel(self.z, self.u, self.a, self.c, dc, self.work, s.ints, s.floats,
                                s.g_rows, s.g_cols, s.g_contrib, grads[s.g_slot], s.dyn, s.alg,
