@@ -26,3 +26,22 @@ def central_difference(fun, x, step=1e-6):
         xm[k] -= h
         jac[:, k] = (np.asarray(fun(xp)) - np.asarray(fun(xm))) / (2 * h)
     return jac
+
+
+def hev_start(seed=None):
+    """``(model, u, xs, x)``: the HEV (25 degC) at its initial inputs - perturbed within
+    5 % of their ranges when ``seed`` is given - and its consistent initial state."""
+    from ccdmpc.model import build_model
+    from ccdmpc_problems.hev.spec import control_spec
+    from ccdmpc_problems.hev.system import build_system
+
+    model = build_model(build_system(25.0))
+    u = model.input_nominal.copy()
+    for name, value in control_spec().initial_inputs.items():
+        u[model.input_names.index(name)] = value
+    if seed is not None:
+        rng = np.random.default_rng(seed)
+        u = np.clip(u + 0.05 * (model.input_upper - model.input_lower) * rng.random(u.size),
+                    model.input_lower, model.input_upper)
+    xs = model.sink_values(0.0)
+    return model, u, xs, model.consistent(model.initial_state, u, xs)

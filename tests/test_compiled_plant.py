@@ -25,23 +25,13 @@ from ccdmpc.model.bdf import CompiledBDF, LapackBDF
 from ccdmpc.model.bdf_steps import run_steps
 from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.plant import Plant
-from ccdmpc_problems.hev.spec import control_spec
-from ccdmpc_problems.hev.system import build_system
-from tests.conftest import central_difference
+from tests.conftest import central_difference, hev_start
 
 
 @pytest.fixture(scope="module")
 def points():
     """``(model, u, xs, [full states])`` along a 0.5 s hold with perturbed inputs."""
-    model = build_model(build_system(25.0))
-    u = model.input_nominal.copy()
-    for name, value in control_spec().initial_inputs.items():
-        u[model.input_names.index(name)] = value
-    rng = np.random.default_rng(3)
-    u = np.clip(u + 0.05 * (model.input_upper - model.input_lower) * rng.random(u.size),
-                model.input_lower, model.input_upper)
-    xs = model.sink_values(0.0)
-    x = model.consistent(model.initial_state, u, xs)
+    model, u, xs, x = hev_start(seed=3)
     result = Plant(model, compiled=False).hold(0.0, 0.5, x, u, np.array([0.1, 0.25, 0.5]))
     assert result.success
     states = [x] + [model.full_state(s, u, xs) for s in result.samples]

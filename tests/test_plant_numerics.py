@@ -13,27 +13,20 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ccdmpc.model import build_model
 from ccdmpc.model.plant import Plant, PlantSettings
 from ccdmpc.model.quasi_steady import (
     choose_quasi_steady,
     constant_parameter_vertices,
     reduced_state_matrix,
 )
-from ccdmpc_problems.hev.spec import control_spec
-from ccdmpc_problems.hev.system import build_system
+from tests.conftest import hev_start
 
 LIMIT_S = 1e-3
 
 
 @pytest.fixture(scope="module")
 def operating_point():
-    model = build_model(build_system(25.0))
-    u = model.input_nominal.copy()
-    for name, value in control_spec().initial_inputs.items():
-        u[model.input_names.index(name)] = value
-    xs = model.sink_values(0.0)
-    x = model.consistent(model.initial_state, u, xs)
+    model, u, xs, x = hev_start()
     return model, x, u, xs
 
 

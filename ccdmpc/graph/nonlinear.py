@@ -79,6 +79,17 @@ def offset_sigmoid(x):
     return math.tanh(0.5 * x)
 
 
+def scalar_offset_sigmoid(x: float) -> float:
+    """:func:`offset_sigmoid` of a float only (the same operations): compilable by numba."""
+    return math.tanh(0.5 * x)
+
+
+def scalar_offset_sigmoid_derivative(x: float) -> float:
+    """:func:`offset_sigmoid_derivative` of a float only: compilable by numba."""
+    t = math.tanh(0.5 * x)
+    return 0.5 * (1.0 - t * t)
+
+
 def offset_sigmoid_derivative(x):
     """Derivative of :func:`offset_sigmoid` (elementwise for an array)."""
     if isinstance(x, np.ndarray):
@@ -105,8 +116,9 @@ class SmoothTable:
     PCHIP keeps the data's monotonicity (no overshoot between breakpoints) and is C^1 inside
     the table. The piecewise-cubic coefficients come from :class:`scipy.interpolate.
     PchipInterpolator`; scalar evaluation is plain Python (bisection and Horner), about 20x
-    faster than calling the scipy object on a scalar, which matters inside every
-    right-hand-side evaluation.
+    faster than calling the scipy object on a scalar. ``value`` and ``slope`` are that
+    evaluation as scalar closures over tuples, which numba can compile: a problem's
+    function that calls them can be compiled into the plant (:mod:`ccdmpc.graph.jitable`).
 
     Parameters
     ----------
@@ -123,23 +135,14 @@ class SmoothTable:
         self._breaks = self.x.tolist()
         self.lower, self.upper = self._breaks[0], self._breaks[-1]
         self._first, self._last = float(self.y[0]), float(self.y[-1])
-
-    def _interval(self, x: float) -> tuple[float, list]:
-        i = min(max(bisect_right(self._breaks, x) - 1, 0), len(self._coef) - 1)
-        return x - self._breaks[i], self._coef[i]
+        self.value, self.slope = _table_functions(tuple(self._breaks),
+                                                  tuple(tuple(c) for c in self._coef),
+                                                  self._first, self._last)
 
     def __call__(self, x):
         if isinstance(x, np.ndarray):
             return self._evaluate_array(x)
-        if x <= self.lower:
-            return self._first
-        if x >= self.upper:
-            return self._last
-        # strictly inside: the interval index needs no clamping (one call: hot path)
-        i = bisect_right(self._breaks, x) - 1
-        c = self._coef[i]
-        dx = x - self._breaks[i]
-        return ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
+        return self.value(x)
 
     def _evaluate_array(self, x: np.ndarray) -> np.ndarray:
         """:meth:`__call__` elementwise (the same operations, so the same numbers)."""
@@ -154,7 +157,32 @@ class SmoothTable:
 
     def derivative(self, x: float) -> float:
         """d(value)/dx; 0 outside the table."""
-        if x < self.lower or x > self.upper:
+        return self.slope(x)
+
+
+def _table_functions(breaks: tuple, coef: tuple, first: float, last: float):
+    """A table's value and slope as scalar closures over tuples: plain Python, and
+    compilable by numba (:mod:`ccdmpc.graph.jitable`), so that a problem's jitable
+    functions may call them (``SmoothTable.value`` / ``SmoothTable.slope``)."""
+    lower, upper, n_last = breaks[0], breaks[-1], len(coef) - 1
+
+    def value(x):
+        if x <= lower:
+            return first
+        if x >= upper:
+            return last
+        # strictly inside: the interval index needs no clamping
+        i = bisect_right(breaks, x) - 1
+        c = coef[i]
+        dx = x - breaks[i]
+        return ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
+
+    def slope(x):
+        if x < lower or x > upper:
             return 0.0
-        dx, c = self._interval(x)
+        i = min(max(bisect_right(breaks, x) - 1, 0), n_last)
+        c = coef[i]
+        dx = x - breaks[i]
         return (3.0 * c[0] * dx + 2.0 * c[1]) * dx + c[2]
+
+    return value, slope

@@ -2,9 +2,12 @@
 
 :func:`run_steps` is scipy 1.17's ``BDF._step_impl`` control flow line by line
 (step-size and order selection, Newton iterations, Jacobian and LU reuse, the error
-estimate, the dense output at the sample times) as one numba function, which leaves
-compiled code only to call the right-hand side and the Jacobian: they stay Python
-callables (``numba.objmode``, about 1 us a call). scipy's solver object does the start:
+estimate, the dense output at the sample times) as one numba function. It runs a
+:class:`HoldFunctions` right-hand side's kernel itself, with the problem's parameters
+compiled (:mod:`ccdmpc.model.compiled_parameters`, called through their address) when
+they are, and leaves compiled code (``numba.objmode``, about 1 us a call) only for the
+Jacobian, for parameters that stay Python, for the first factorization at an input and
+for the Python Newton, or for any other right-hand side. scipy's solver object does the start:
 the initial step (``select_initial_step``), the first Jacobian, the differences array and
 the constants (:class:`ccdmpc.model.bdf.CompiledBDF`).
 
@@ -35,6 +38,7 @@ from ccdmpc.model.bdf_kernels import (
     scaled_error_norm,
 )
 from ccdmpc.model.compiled import rhs_kernel
+from ccdmpc.model.compiled_parameters import call_parameters
 from ccdmpc.model.sparse_lu import factor_newton_matrix
 
 #: What the compiled loop calls back, per thread (set by :func:`run_steps` around one run):
@@ -78,13 +82,21 @@ def _python(kind, t, y, f):
 @numba.njit(cache=True)
 def _call_rhs(t, y, kernel_parts, use_kernel):
     """The right-hand side at ``(t, y)``: :class:`HoldFunctions.rhs`'s steps with its
-    kernel run here (``use_kernel``), or the Python callable."""
+    kernel run here (``use_kernel``), or the Python callable. The parameters are compiled
+    code too when their address is known, else a call back."""
     f = np.empty(y.size)
     if not use_kernel:
         _python(RHS, t, y, f)
         return f
-    z, P, idx, ints, floats, tol, work = kernel_parts
-    if not _python(PARAMETERS, t, y, f):
+    z, P, idx, ints, floats, tol, work, parameters = kernel_parts
+    address, u, sinks, psi, psi_c, lu_ready = parameters
+    if address != 0:
+        n, ne = idx[0], idx[1]
+        call_parameters(address, y, u, sinks, P[:ne], P[ne:ne + n], psi, psi_c)
+        known = lu_ready[0] != 0
+    else:
+        known = _python(PARAMETERS, t, y, f)
+    if not known:
         _python(SOLVE, t, y, f)  # no LU at this input yet: factorize, or the Python Newton
     elif not rhs_kernel(y, z, P, idx, ints, floats, tol, work, f):
         _python(PYTHON_NEWTON, t, y, f)
@@ -265,12 +277,14 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
     atol = np.broadcast_to(np.asarray(solver.atol, dtype=float), (n,)).copy()
     rhs = solver._rhs if solver._rhs is not None else solver.fun
     functions = getattr(rhs, "__self__", None)
-    parts = functions.compiled_rhs_parts() if hasattr(functions, "compiled_rhs_parts") \
-        else None
+    parts = functions.compiled_rhs_parts(solver.y) \
+        if hasattr(functions, "compiled_rhs_parts") else None
     use_kernel = parts is not None and rhs == functions.rhs
     if not use_kernel:  # typed placeholders
         parts = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0), np.int64),
-                 np.zeros((0, 0)), 0.0, np.zeros(0))
+                 np.zeros((0, 0)), 0.0, np.zeros(0),
+                 (0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                  np.zeros(1, np.int64)))
     previous = getattr(_LOCAL, "callbacks", None)
     _LOCAL.callbacks = (rhs, solver.jac, functions)
     try:

@@ -2,8 +2,9 @@
 
 :class:`HoldFunctions` is what :class:`ccdmpc.model.plant.Plant` hands to BDF for one hold:
 everything that depends on the input alone (input-only edge parameters, the factorization
-of the algebraic Jacobian) is computed once, and each call evaluates in Python only the
-nonlinear parameters that read a state, then one compiled pass
+of the algebraic Jacobian) is computed once, and each call evaluates only the nonlinear
+parameters that read a state (compiled, :mod:`ccdmpc.model.compiled_parameters`, when the
+problem's functions allow it; else in Python), then one compiled pass
 (:mod:`ccdmpc.model.compiled`). The Python path of :class:`GraphModel` stays the oracle
 and the fallback (when the one-step algebraic solve fails its acceptance test, or when a
 parameter reads an algebraic state).
@@ -21,6 +22,11 @@ from ccdmpc.model.compiled import (
     full_states_and_flows,
     jacobian_kernel,
     rhs_kernel,
+)
+from ccdmpc.model.compiled_parameters import (
+    compile_parameters,
+    evaluate_point,
+    evaluate_rows,
 )
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.sparse_lu import pack_factors
@@ -84,6 +90,13 @@ class _Structure:
         self.caps = [(i, int(pos[i]), p.function, p.gradient) for i, p in
                      model._nonlinear_caps]
         self.evaluate, self.gradients = _generated_parameters(self.state_params, self.caps)
+        #: the compiled ``evaluate`` (:mod:`ccdmpc.model.compiled_parameters`): its address,
+        #: 0 when the parameters stay Python, and why; checked against Python once
+        self.parameters_address, self.parameters_reason = (
+            compile_parameters(self.state_params, self.caps) if self.supported and
+            not any(callable(sink.value) for sink in model.graph.sinks)
+            else (0, "not a compiled right-hand side (or a sink varies in time)"))
+        self.parameters_checked = False
         # the structure of df/dx among the states: which dynamic columns reach the
         # algebraic rows, and where the dynamic rows read algebraic columns
         struct = np.zeros((n, n), dtype=bool)
@@ -179,6 +192,9 @@ class HoldFunctions:
         self.a[:] = alpha * model.psi
         self.c[:] = model._c_base * model.psi_c
         self.psi, self.psi_c = model.psi.tolist(), model.psi_c.tolist()
+        self.psi_array = np.ascontiguousarray(model.psi, dtype=float)
+        self.psi_c_array = np.ascontiguousarray(model.psi_c, dtype=float)
+        self.lu_ready = np.zeros(1, dtype=np.int64)  # the compiled loop's "self.lu is set"
         self.idx = np.concatenate([s.header, s.dyn, s.alg, np.zeros(na, dtype=np.int64)])
         self.work = np.empty(3 * n)
         self.jx = np.zeros((n, n))  # zero outside the structure, always
@@ -186,6 +202,7 @@ class HoldFunctions:
         self.lu = self._sparse_lu = None
         if na == 0:  # nothing to solve: an empty factorization runs the kernels as they are
             self.lu = (np.zeros((0, 0)), np.zeros(0, dtype=np.int64))
+            self.lu_ready[0] = 1
         self._set_factorization()
         self.n_fallback = 0
 
@@ -213,6 +230,7 @@ class HoldFunctions:
             return
         lu, piv = cached[1]
         self.lu = (np.ascontiguousarray(lu), np.asarray(piv, dtype=np.int64))
+        self.lu_ready[0] = 1
         self._sparse_lu = None
         self._lu_view[:] = self.lu[0].ravel()
         self.idx[self.idx.size - piv.size:] = piv
@@ -263,13 +281,42 @@ class HoldFunctions:
         dx[:] = f[s.dyn] / self.c[s.dyn]
         self._set_factorization()
 
-    def compiled_rhs_parts(self):
+    def compiled_rhs_parts(self, xd: np.ndarray):
         """What :func:`ccdmpc.model.bdf_steps.run_steps` needs to run :func:`rhs_kernel` in
-        its compiled loop and call back only for the parameters: ``(z, P, idx, ints,
-        floats, tol, work)``, or None when this model's right-hand side is not compiled."""
-        if not self.s.supported:
+        its compiled loop: ``(z, P, idx, ints, floats, tol, work, parameters)``, or None
+        when this model's right-hand side is not compiled. ``parameters`` is
+        ``(address, u, sinks, psi, psi_c, lu_ready)``: the compiled parameters' address
+        (0: the loop calls back for them) and what they read; ``xd`` is the hold's start."""
+        s = self.s
+        if not s.supported:
             return None
-        return self.z, self.P, self.idx, self.s.ints, self.s.floats, _TOL, self.work
+        address = s.parameters_address
+        if address and not s.parameters_checked:
+            s.parameters_checked = True
+            if not self._compiled_parameters_agree(xd):
+                s.parameters_address = address = 0
+        parameters = (address, self.u, self.z[self.model.n_states:], self.psi_array,
+                      self.psi_c_array, self.lu_ready)
+        return self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work, parameters
+
+    def _compiled_parameters_agree(self, xd: np.ndarray) -> bool:
+        """Whether the compiled parameters give Python's values at ``xd`` (to 1e-12),
+        once per model; when not the model keeps the Python path, with a warning."""
+        s = self.s
+        xd = np.ascontiguousarray(xd, dtype=float)
+        kept = self.P.copy()
+        self._parameters(0.0, xd)
+        python = self.P.copy()
+        evaluate_point(s.parameters_address, xd, self.u, self.z[self.model.n_states:],
+                       self.a, self.c, self.psi_array, self.psi_c_array)
+        compiled = self.P.copy()
+        self.P[:] = kept
+        if np.allclose(compiled, python, rtol=1e-12, atol=0.0, equal_nan=True):
+            return True
+        s.parameters_reason = "the compiled parameters differ from Python's"
+        warnings.warn(f"{s.parameters_reason}: the plant calls them in Python",
+                      RuntimeWarning, stacklevel=3)
+        return False
 
     def set_point(self, t: float, xd: np.ndarray) -> bool:
         """The parameters at ``(t, xd)``, into ``P``; whether the kernel may run (the
@@ -314,6 +361,11 @@ class HoldFunctions:
         A[:] = self.a
         sinks = XS.T if XS.ndim == 2 else XS  # a constant sink is a scalar (it broadcasts)
         columns = (self.u_list, XD.T, sinks)  # an input is a scalar (it broadcasts)
+        if s.parameters_address and XS.ndim == 1:
+            evaluate_rows(s.parameters_address, np.ascontiguousarray(XD), self.u,
+                          np.ascontiguousarray(XS, dtype=float), A, np.empty(self.c.size),
+                          self.psi_array, self.psi_c_array)
+            return A
         for j, function, _, getters, _ in s.state_params:
             args = [columns[src][i] for src, i in getters]
             if j not in s.vectorizes:

@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ccdmpc.graph import Nonlinear
-from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
+from ccdmpc.graph.nonlinear import (
+    SmoothTable,
+    scalar_offset_sigmoid,
+    scalar_offset_sigmoid_derivative,
+)
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -40,8 +45,8 @@ F2_MASS = (1808.0, 5.776)
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 #: Supplement Eq. (2): f_sig(x) = 2 / (1 + exp(-x)) - 1 (= tanh(x / 2)), and its derivative.
-f_sig = offset_sigmoid
-f_sig_derivative = offset_sigmoid_derivative
+f_sig = scalar_offset_sigmoid
+f_sig_derivative = scalar_offset_sigmoid_derivative
 
 
 def read_table(name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -55,11 +60,12 @@ def read_table(name: str) -> tuple[np.ndarray, np.ndarray]:
 # -- battery open-circuit voltage (supplement Fig. 2) ---------------------------------------
 _SOC, _OCV = read_table("ocv_lipo_4v2_cell.csv")
 OCV_TABLE = SmoothTable(_SOC, _OCV)
+_OCV_VALUE = OCV_TABLE.value
 
 
 def open_circuit_voltage(soc: float) -> float:
     """Open-circuit voltage of one cell, V, as a function of SOC (clamped to [0, 1])."""
-    return OCV_TABLE(soc)
+    return _OCV_VALUE(soc)
 
 
 def open_circuit_voltage_derivative(soc: float) -> float:
@@ -70,6 +76,7 @@ def open_circuit_voltage_derivative(soc: float) -> float:
 # -- engine torque (supplement Fig. 4) -------------------------------------------------------
 _RPM, _TORQUE = read_table("engine_torque_envelope_2zr_fxe.csv")
 ENGINE_ENVELOPE = SmoothTable(_RPM * RPM_TO_RAD_S, _TORQUE)
+_ENVELOPE_VALUE = ENGINE_ENVELOPE.value
 
 
 def engine_torque(throttle: float, omega: float) -> float:
@@ -82,7 +89,7 @@ def engine_torque(throttle: float, omega: float) -> float:
     data/README.md and ASSUMPTIONS.md section 4. Linear in the throttle; an unfuelled engine
     (throttle 0) gives no torque.
     """
-    return throttle * ENGINE_ENVELOPE(omega)
+    return throttle * _ENVELOPE_VALUE(omega)
 
 
 def engine_torque_gradient(throttle: float, omega: float) -> tuple[float, float]:
@@ -101,12 +108,8 @@ ONE_WAY_CLUTCH_WIDTH = 0.005
 
 
 def _clutch_lock(omega: float) -> float:
-    """The locked fraction 1 / (1 + exp((omega - omega_0) / w)), overflow-free; elementwise
-    on an array (the energy audit evaluates a hold's nodes at once)."""
+    """The locked fraction 1 / (1 + exp((omega - omega_0) / w)), overflow-free."""
     arg = (omega - ONE_WAY_CLUTCH_ONSET) / ONE_WAY_CLUTCH_WIDTH
-    if isinstance(arg, np.ndarray):
-        e = np.exp(-np.minimum(np.abs(arg), 700.0))
-        return np.where(arg >= 0.0, e / (1.0 + e), 1.0 / (1.0 + e))
     if arg >= 0.0:
         e = math.exp(-min(arg, 700.0))
         return e / (1.0 + e)
@@ -177,22 +180,32 @@ def f2_mass(theta_c6: float) -> float:
 
 
 # -- road grade theta_g(x_2) (supplement Eqs. 3-4) -------------------------------------------
+def _level(distance: float) -> float:
+    """No grade: theta_g = 0 rad (and d theta_g / d distance = 0 rad/m) everywhere."""
+    return 0.0
+
+
 @dataclass(frozen=True)
 class RoadGrade:
     """Road grade theta_g, rad, as a function of distance travelled, m.
 
     The paper's runs (UDDS) have zero grade, which :data:`FLAT_ROAD` gives; the cos/sin
     structure of Eqs. (3)-(4) is kept so that a graded road only needs another instance.
+    ``angle`` and ``angle_derivative`` (rad/m) are plain scalar functions; written in
+    numba's subset (:mod:`ccdmpc.graph.jitable`) they are compiled into the plant with
+    the rest.
     """
 
     name: str = "flat"
+    angle: Callable[[float], float] = _level
+    angle_derivative: Callable[[float], float] = _level
 
     def __call__(self, distance: float) -> float:
-        return 0.0
+        return self.angle(distance)
 
     def derivative(self, distance: float) -> float:
         """d theta_g / d distance, rad/m."""
-        return 0.0
+        return self.angle_derivative(distance)
 
 
 FLAT_ROAD = RoadGrade()
@@ -262,8 +275,10 @@ def aero_drag_alpha() -> Nonlinear:
 def rolling_resistance_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
     """Supplement Eq. (3), wheels edge 3 (type 1): f_w2 = 0.0178 cos(theta_g(x_2)) f_sig(x_tail)."""
 
+    angle = grade.angle
+
     def value(w: float, d: float) -> float:
-        return 0.0178 * math.cos(grade(d)) * f_sig(w)
+        return 0.0178 * math.cos(angle(d)) * f_sig(w)
 
     def gradient(w: float, d: float) -> tuple[float, float]:
         th = grade(d)
@@ -276,9 +291,10 @@ def rolling_resistance_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
 
 def road_grade_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
     """Supplement Eq. (4), wheels edge 4 (type 1): f_w3 = 3.14 sin(theta_g(x_2)) (0 if flat)."""
+    angle = grade.angle
     return Nonlinear(
         name="3.14 * sin(theta_g(x2))",
-        function=lambda d: 3.14 * math.sin(grade(d)),
+        function=lambda d: 3.14 * math.sin(angle(d)),
         gradient=lambda d: (3.14 * math.cos(grade(d)) * grade.derivative(d),),
         arguments=("vertex:2",),
     )
