@@ -21,7 +21,7 @@ from scipy.integrate import solve_ivp
 
 from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
 from ccdmpc.model import build_model
-from ccdmpc.model.bdf import CompiledBDF, LapackBDF
+from ccdmpc.model.bdf import BDFStart, CompiledBDF, LapackBDF
 from ccdmpc.model.bdf_steps import run_steps
 from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.plant import Plant
@@ -94,6 +94,48 @@ def test_compiled_bdf_takes_scipys_steps(points):
     assert np.max(np.abs(steps - ref.y.T[1:]) / scale) < 1e-3
     scale = 1e-5 + 1e-5 * np.abs(dense)
     assert np.max(np.abs(dense - ref.sol(samples).T) / scale) < 1e-3
+
+
+def test_the_lean_start_is_scipys_start_and_takes_the_same_steps(points):
+    """BDFStart leaves what scipy's BDF.__init__ leaves (bit for bit), so the steps match."""
+    model, u, xs, states = points
+    y0 = states[1][model.dynamic_index]
+    samples = np.linspace(0.01, 0.2, 20)
+    runs = []
+    for lean in (False, True):
+        functions = HoldFunctions(model, u)
+        if lean:
+            solver = BDFStart(functions.rhs, functions.jac, 0.0, y0, 0.2, rtol=1e-5,
+                              atol=1e-5, max_step=0.5)
+        else:
+            solver = CompiledBDF(functions.rhs, 0.0, y0, 0.2, rhs=functions.rhs,
+                                 jac=functions.jac, rtol=1e-5, atol=1e-5, max_step=0.5)
+        start = (solver.h_abs, solver.newton_tol, solver.D[:2].copy(), solver.J.copy(),
+                 solver.alpha, solver.gamma, solver.error_const, solver.nfev, solver.njev)
+        runs.append((start, run_steps(solver, samples), solver.nfev, solver.nlu))
+    (start_a, run_a, nfev_a, nlu_a), (start_b, run_b, nfev_b, nlu_b) = runs
+    for a, b in zip(start_a, start_b, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert run_a[0] and run_b[0] and (nfev_a, nlu_a) == (nfev_b, nlu_b)
+    for a, b in zip(run_a[2:], run_b[2:], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_lean_start_rejects_what_scipy_rejects():
+    def rhs(t, y):
+        return -y
+
+    def jac(t, y):
+        return -np.eye(y.size)
+
+    with pytest.raises(ValueError, match="finite"):
+        BDFStart(rhs, jac, 0.0, np.array([np.nan]), 1.0, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="max_step"):
+        BDFStart(rhs, jac, 0.0, np.ones(2), 1.0, rtol=1e-5, atol=1e-5, max_step=0.0)
+    with pytest.raises(ValueError, match="atol"):
+        BDFStart(rhs, jac, 0.0, np.ones(2), 1.0, rtol=1e-5, atol=np.ones(3))
+    with pytest.raises(ValueError, match="shape"):
+        BDFStart(rhs, lambda t, y: np.eye(3), 0.0, np.ones(2), 1.0, rtol=1e-5, atol=1e-5)
 
 
 def test_a_compiled_hold_equals_the_python_hold(points):

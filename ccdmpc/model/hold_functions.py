@@ -15,7 +15,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from ccdmpc.model.compiled import (
     algebraic_jacobian,
@@ -32,6 +32,7 @@ from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.sparse_lu import pack_factors
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
+_getrf = lapack.dgetrf
 
 
 class _Structure:
@@ -244,15 +245,11 @@ class HoldFunctions:
                            s.alg_pos, jaa)
         if not np.isfinite(jaa).all():
             return False
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", sla.LinAlgWarning)
-            try:
-                lu = sla.lu_factor(jaa, check_finite=False)
-            except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
-                return False
-        if not np.isfinite(lu[0]).all():
+        # scipy's lu_factor without its wrapper (the same getrf call): singular is info > 0
+        lu, piv, info = _getrf(jaa)
+        if info != 0 or not np.isfinite(lu).all():
             return False
-        self.model._alg_lu = (self.u.tobytes(), lu)
+        self.model._alg_lu = (self.u.tobytes(), (lu, piv))
         self._set_factorization()
         return True
 

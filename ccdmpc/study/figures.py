@@ -79,11 +79,21 @@ def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path
     if title:
         axes[0].set_title(title)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    _fixed_margins(fig, title=bool(title))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     return path
+
+
+def _fixed_margins(fig: Figure, title: bool) -> None:
+    """Margins in inches (labels left, the time axis below, the title above), set directly:
+    ``tight_layout`` measures them by drawing the whole figure once more (0.1 s for a
+    full-cycle run)."""
+    width, height = fig.get_size_inches()
+    top = 0.45 if title else 0.15
+    fig.subplots_adjust(left=0.85 / width, right=1.0 - 0.15 / width, bottom=0.5 / height,
+                        top=1.0 - top / height, hspace=0.12)
 
 
 def plot_run(result: ClosedLoopResult, spec: ControlSpec, path: str | Path,
