@@ -176,3 +176,11 @@ def test_compiled_parameters_that_disagree_with_python_are_not_used(hev, monkeyp
     monkeypatch.undo()
     reference = Plant(build_model(build_system(25.0))).hold(0.0, 0.2, x0, u, grid)
     np.testing.assert_array_equal(result.samples, reference.samples)
+
+
+def test_an_unwritable_kernel_cache_keeps_the_python_path(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("CCDMPC_KERNEL_CACHE", str(blocker / "kernels"))
+    address, reason = compile_parameters(*_edge_parameters(_not_in_numbas_subset))
+    assert address == 0 and "not writable" in reason
