@@ -52,6 +52,7 @@ def one_evaluation(args) -> dict:
     return {"wall_s": time.perf_counter() - t0, "status": result.status,
             "plant_s": m.get("plant_s"), "mpc_wall_s": m.get("mpc_wall_s"),
             "linearize_s": m.get("linearize_s"), "objectives_s": m.get("objectives_s"),
+            "audit_nodes_s": m.get("audit_nodes_s"),
             "mpc_calls": m.get("mpc_calls"), "mpc_failures": m.get("mpc_failures"),
             "plant_rhs": m.get("plant_rhs"), "plant_jac": m.get("plant_jac"),
             "plant_steps": m.get("plant_steps"),
@@ -280,10 +281,23 @@ def render(r: dict) -> str:
               f"{_call_ratio(r)} |",
               f"| peak memory <= 500 MB per worker | "
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
-              f"| objectives <= 0.3 s per evaluation (phi_1 = 1 s) | "
-              f"{e1.get('objectives_s', float('nan')):.2f} s |",
+              "| objectives <= 0.3 s per evaluation (phi_1 = 1 s) | "
+              + _objectives_cell(e1) + " |",
               "", f"Benchmark wall time: {r['total_benchmark_s']:.0f} s.", "", *PROFILE_NOTES]
     return "\n".join(lines)
+
+
+def _objectives_cell(e1: dict) -> str:
+    """The objectives' time in eb84cc9's scope (its ``objectives_s``: the objective terms
+    from the samples and J_en's flows), beside everything the hold's measurement costs."""
+    total, nodes = e1.get("objectives_s"), e1.get("audit_nodes_s")
+    if total is None or nodes is None:
+        return "not measured"
+    terms = total - nodes
+    return (f"{terms:.2f} s for the objective terms (eb84cc9's scope, but J_en's flows are "
+            f"10 of the about 100 nodes a hold that the energy audit's batch evaluates: "
+            f"{0.1 * nodes:.2f} s at most by their share); {total:.2f} s with the audit and "
+            "the prediction check")
 
 
 def _call_ratio(r: dict) -> str:
@@ -318,31 +332,35 @@ def render_accuracy(acc: dict) -> list[str]:
 
 
 PROFILE_NOTES = [
-    "## What bounds an evaluation (session 5, measured part by part on this machine)",
+    "## What bounds an evaluation (session 6, measured part by part on this machine)",
     "",
-    "* **Plant**, about 4.5 s over UDDS (100,489 BDF steps, about 73 a hold). scipy's",
-    "  solver object starts each hold (about 160 us); the steps run in one compiled loop",
-    "  (`ccdmpc/model/bdf_steps.py`, scipy's `_step_impl` line by line) that calls back into",
-    "  Python only for the problem's edge parameters (about 2.9 us of each of the 214k",
-    "  right-hand sides) and the Jacobian (about 1,800 at 40 us). The sparse LU of the Newton",
-    "  matrix takes about 25 us (25k a cycle). Compiling the loop took 6-10 % off the plant",
-    "  with the same steps, states and counts bit for bit. The step count is the model's:",
-    "  the error norms are dominated by a lightly damped generator-current /",
+    "* **Plant**, about 2.9 s over UDDS (100,489 BDF steps, about 73 a hold; 214k",
+    "  right-hand sides, about 1,800 Jacobians, 25k LU factorizations). Each hold's start",
+    "  (scipy's first right-hand side, `select_initial_step`, first Jacobian, the first",
+    "  factorization at the new input) about 0.22 ms, 0.3 s a cycle; the compiled step loop",
+    "  (`ccdmpc/model/bdf_steps.py`, scipy's `_step_impl` line by line) 2.3 s. The problem's",
+    "  nonlinear parameters are compiled into the loop (`ccdmpc/model/compiled_parameters.py`:",
+    "  one generated C-callable function per model, called through its address), so a",
+    "  right-hand side leaves compiled code only at a new input's first factorization; the",
+    "  Jacobian (about 40 us) still calls back into Python for the parameters' gradients.",
+    "  The sparse LU of the Newton matrix takes about 25 us. The step count is the",
+    "  model's: the error norms are dominated by a lightly damped generator-current /",
     "  rectifier-voltage oscillation (about 3 Hz, damping ratio 0.006 while the rectifier",
     "  duty is near 0) that every input jump excites. Opening the generator's own path when",
     "  the gates are off removes it (32 % fewer steps; branch `gengate`, not merged: it",
     "  changes the closed loop, see the session-5 note). Quasi-steady states below 1e-3 s",
     "  cut the steps by 20 % but grew the plant's error about 100x (kept off).",
-    "* **Objectives and the energy audit**, about 0.9 ms per hold: about 100 audit nodes",
-    "  (start, steps, J_en's samples, one middle sample per longer interval) chosen in one",
-    "  compiled pass; the compiled solve and flows about 0.19 ms, the problem's vectorized",
-    "  edge parameters about 0.23 ms, the audit's products about 0.08 ms, numpy calls the",
-    "  rest.",
+    "* **Objectives, energy audit and prediction check**, about 0.85 s (0.62 ms a hold): the",
+    "  objective terms from the samples 0.14 s; the rest is the about 100 audit nodes a hold",
+    "  (start, steps, J_en's 10 samples, one middle sample per longer interval): the",
+    "  compiled solve and flows 0.28 s, the compiled parameters 0.04 s, the audit's",
+    "  products 0.23 s, numpy glue the rest.",
     "* **MPC call** (table above): Clarabel's interior-point iterations (no warm start in",
     "  Clarabel) and the hold maps' matrix functions; the floors are in the table.",
-    "* **Process**, about 2.7 s around the evaluation: imports about 1.5 s (cvxpy with the",
-    "  scipy.stats it imports about 0.8 s, numba, scipy, matplotlib), the prediction model's",
-    "  reduction about 0.25 s, the figure about 0.25 s, numba's cached kernels loading.",
+    "* **Process**, about 2.5 s around the evaluation: imports 1.4-2.0 s (scipy 0.7 s, of",
+    "  which scipy.stats, which cvxpy imports, 0.33 s; matplotlib 0.35 s; numba 0.2 s),",
+    "  loading numba's cached kernels about 0.35 s (the first one initializes LLVM), the",
+    "  figure about 0.2 s, the stored trajectories about 0.1 s.",
     "",
 ]
 

@@ -129,7 +129,7 @@ class _Run:
                                         [b.weight for b in spec.bounds])
         self.timings = {"linearize_s": 0.0, "mpc_setup_s": 0.0, "mpc_solve_s": 0.0,
                         "mpc_wall_s": 0.0, "plant_s": 0.0, "objectives_s": 0.0,
-                        "reduction_s": 0.0}
+                        "audit_nodes_s": 0.0, "reduction_s": 0.0}
         self.counters = {"mpc_calls": 0, "mpc_failures": 0, "mpc_compiles": 0,
                          "plant_rhs": 0, "plant_jac": 0, "plant_steps": 0}
         self.times, self.states, self.applied = [0.0], [], []
@@ -248,7 +248,11 @@ class _Run:
 
     def _record_hold(self, t0: float, t1: float, u_next: np.ndarray, result) -> np.ndarray:
         """The hold's dense states into the audit, the prediction check and the objectives
-        (and a physical-range violation into ``reason``); returns the hold's times."""
+        (and a physical-range violation into ``reason``); returns the hold's times.
+
+        ``objectives_s`` times all of it; ``audit_nodes_s`` the part before the objective
+        terms (the nodes' states and flows, J_en's among them, the audit, the prediction
+        check and the nodes' range check)."""
         t_obj = time.perf_counter()
         n_grid = 0 if result.sample_times is None else len(result.sample_times)
         idx = np.arange(self.sample_counter + 1, self.sample_counter + n_grid + 1)
@@ -259,6 +263,7 @@ class _Run:
                             points.node_weights)
         self.check.add_hold(hold_t, points.node_states, points.node_weights)
         self.reason = _range_violation(self.spec, self.names, hold_t, points.node_states)
+        self.timings["audit_nodes_s"] += time.perf_counter() - t_obj
         if n_grid:
             ts, xs = points.sample_times, points.sample_states
             self.acc.add_samples(xs[:, self.track] - self.cycle.speed(ts) * self.scale,
