@@ -294,10 +294,11 @@ def _objectives_cell(e1: dict) -> str:
     if total is None or nodes is None:
         return "not measured"
     terms = total - nodes
-    return (f"{terms:.2f} s for the objective terms (eb84cc9's scope, but J_en's flows are "
-            f"10 of the about 100 nodes a hold that the energy audit's batch evaluates: "
-            f"{0.1 * nodes:.2f} s at most by their share); {total:.2f} s with the audit and "
-            "the prediction check")
+    share = 0.1 * nodes  # J_en's 10 of the about 100 nodes a hold, by count
+    return (f"{terms + share:.2f} s in eb84cc9's scope: the objective terms {terms:.2f} s "
+            f"plus J_en's share of the nodes' batch ({share:.2f} s: 10 of the about 100 "
+            f"nodes a hold); {total:.2f} s with the energy audit and the prediction check, "
+            "which eb84cc9 did not have")
 
 
 def _call_ratio(r: dict) -> str:
