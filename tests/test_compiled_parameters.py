@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import types
 import warnings
 
 import numba
@@ -184,3 +185,44 @@ def test_an_unwritable_kernel_cache_keeps_the_python_path(tmp_path, monkeypatch)
     monkeypatch.setenv("CCDMPC_KERNEL_CACHE", str(blocker / "kernels"))
     address, reason = compile_parameters(*_edge_parameters(_not_in_numbas_subset))
     assert address == 0 and "not writable" in reason
+
+
+_HELPERS = types.ModuleType("ccdmpc_test_helpers")  # a module a parameter reads through
+
+
+def _double(x):
+    return 2.0 * x
+
+
+def _triple(x):
+    return 3.0 * x
+
+
+def _through_a_module(x):
+    return _HELPERS.scale(x)
+
+
+def _with_a_default(x, k=2.0):
+    return k * x
+
+
+def test_an_edited_module_function_or_default_is_a_new_kernel(kernel_cache, monkeypatch):
+    monkeypatch.setattr(_HELPERS, "scale", _double, raising=False)
+    address, reason = compile_parameters(*_edge_parameters(_through_a_module))
+    assert address and not reason and _evaluate(address, 1.5) == 3.0
+    monkeypatch.setattr(_HELPERS, "scale", _triple)
+    address, reason = compile_parameters(*_edge_parameters(_through_a_module))
+    assert address and _evaluate(address, 1.5) == 4.5
+    address, _ = compile_parameters(*_edge_parameters(_with_a_default))
+    assert _evaluate(address, 1.5) == 3.0
+    monkeypatch.setattr(_with_a_default, "__defaults__", (3.0,))
+    address, _ = compile_parameters(*_edge_parameters(_with_a_default))
+    assert _evaluate(address, 1.5) == 4.5
+    assert len(list(kernel_cache.glob("ccdmpc_parameters_*.py"))) == 4
+
+
+def test_another_design_of_the_same_system_reuses_the_kernel(hev):
+    model, u, xs, x0 = hev
+    other = model.with_design({name: 1.3 * value for name, value in model.design.items()})
+    first = HoldFunctions(model, u).s.parameters_address
+    assert first and HoldFunctions(other, u).s.parameters_address == first

@@ -25,6 +25,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+import tempfile
 import types as pytypes
 import warnings
 from pathlib import Path
@@ -40,8 +41,6 @@ import ccdmpc.graph.jitable  # noqa: F401  (registers bisect_right for compiled 
 
 #: What a generated module reads its functions from while it is imported.
 _PENDING: dict[str, dict] = {}
-#: Functions already registered with numba (a second registration would be ambiguous).
-_REGISTERED: set[int] = set()
 #: Bump when the generated text or the calling convention changes.
 _LAYOUT = 1
 #: Values numba freezes as constants, which the hash reads by value.
@@ -53,20 +52,50 @@ class NotCompilable(Exception):
 
 
 def kernel_cache_dir() -> Path:
-    """Where generated parameter modules (and numba's cache of them) are kept."""
+    """Where generated parameter modules (and numba's cache of them) are kept:
+    ``CCDMPC_KERNEL_CACHE`` if set, else ``$XDG_CACHE_HOME/ccdmpc/kernels`` (default
+    ``~/.cache``), else - when that cannot be made - a folder in the temporary directory."""
     root = os.environ.get("CCDMPC_KERNEL_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "ccdmpc" / "kernels"
+    if root:
+        return Path(root)
+    home = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    folder = Path(home) / "ccdmpc" / "kernels"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if os.access(folder, os.W_OK):
+            return folder
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / f"ccdmpc-kernels-{os.getuid()}"
 
 
 # -- the function tree: hashed by value, registered with numba --------------------------
-def _code_names(code: pytypes.CodeType) -> set[str]:
-    """Global names a code object (and the code objects nested in it) may load."""
-    names = {ins.argval for ins in dis.get_instructions(code)
-             if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
+#: Modules whose attributes numba supports itself: read by name only.
+_LIBRARIES = ("math", "cmath", "numpy", "numba", "bisect", "builtins", "operator")
+
+
+def _code_names(code: pytypes.CodeType, attributes: bool = False) -> set[str]:
+    """Global names a code object (and the code objects nested in it) may load; with
+    ``attributes``, every name it uses (``co_names``: attributes too)."""
+    names = set(code.co_names) if attributes else {
+        ins.argval for ins in dis.get_instructions(code)
+        if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
     for const in code.co_consts:
         if isinstance(const, pytypes.CodeType):
-            names |= _code_names(const)
+            names |= _code_names(const, attributes)
     return names
+
+
+def _visit_module(module: pytypes.ModuleType, code: pytypes.CodeType, h, seen) -> None:
+    """A module a function reads: a library by its name; any other by the attributes
+    the function may read from it (``module.function(x)`` compiles ``module.function``)."""
+    h.update(module.__name__.encode())
+    if module.__name__.split(".")[0] in _LIBRARIES:
+        return
+    for name in sorted(_code_names(code, attributes=True)):
+        if hasattr(module, name):
+            h.update(name.encode())
+            _visit(getattr(module, name), h, seen)
 
 
 def _hash_code(code: pytypes.CodeType, h) -> None:
@@ -81,7 +110,7 @@ def _hash_code(code: pytypes.CodeType, h) -> None:
 
 def _visit(value, h, seen: set[int]) -> None:
     """Hash ``value`` into ``h`` (a function: its code, and recursively what it reads);
-    plain Python functions are registered so that compiled code may call them."""
+    :class:`NotCompilable` for what numba could not freeze as a constant."""
     if isinstance(value, _SCALARS):
         h.update(repr(value).encode())
     elif isinstance(value, tuple):
@@ -102,20 +131,67 @@ def _visit(value, h, seen: set[int]) -> None:
             return
         seen.add(id(value))
         _hash_code(value.__code__, h)
+        _visit(tuple(value.__defaults__ or ()), h, seen)  # numba freezes defaults too
+        _visit(tuple(sorted((value.__kwdefaults__ or {}).items())), h, seen)
         for cell in value.__closure__ or ():
             _visit(cell.cell_contents, h, seen)
         for name in sorted(_code_names(value.__code__)):
             if name in value.__globals__:
-                _visit(value.__globals__[name], h, seen)
-        if id(value) not in _REGISTERED:
-            register_jitable(value)
-            _REGISTERED.add(id(value))
+                found = value.__globals__[name]
+                if isinstance(found, pytypes.ModuleType):
+                    _visit_module(found, value.__code__, h, seen)
+                else:
+                    _visit(found, h, seen)
     elif isinstance(value, pytypes.BuiltinFunctionType):
         h.update(f"builtin:{value.__module__}.{value.__qualname__}".encode())
     elif isinstance(value, type):
         h.update(f"type:{value.__module__}.{value.__qualname__}".encode())
     else:
         raise NotCompilable(f"{type(value).__name__} object {value!r:.60}")
+
+
+def _fresh(value, memo: dict):
+    """What the generated module calls instead of ``value``: for a plain function a new
+    function object of the same code, registered with numba, whose globals, closure
+    cells and modules hold fresh copies in turn. numba keeps what it compiled for a
+    registered function object for the whole process, so reusing the problem's own
+    objects would serve code compiled against their old globals after an edit of a
+    module-level number or function; fresh objects are compiled from what is there now
+    (the hash, :func:`_visit`, names the file)."""
+    if isinstance(value, pytypes.FunctionType):
+        if id(value) in memo:
+            return memo[id(value)]
+        names = _code_names(value.__code__)
+        globals_ = dict(value.__globals__)
+        closure = value.__closure__
+        copy = pytypes.FunctionType(value.__code__, globals_, value.__name__,
+                                    value.__defaults__, None if closure is None else
+                                    tuple(pytypes.CellType() for _ in closure))
+        copy.__kwdefaults__ = value.__kwdefaults__
+        memo[id(value)] = copy
+        for cell, new in zip(closure or (), copy.__closure__ or (), strict=True):
+            new.cell_contents = _fresh(cell.cell_contents, memo)
+        for name in names:
+            if name in globals_:
+                found = globals_[name]
+                globals_[name] = (_fresh_module(found, value.__code__, memo)
+                                  if isinstance(found, pytypes.ModuleType)
+                                  else _fresh(found, memo))
+        register_jitable(copy)
+        return copy
+    return value
+
+
+def _fresh_module(module: pytypes.ModuleType, code: pytypes.CodeType, memo: dict):
+    """A library module itself; any other as a new module holding fresh copies of the
+    attributes ``code`` may read from it."""
+    if module.__name__.split(".")[0] in _LIBRARIES:
+        return module
+    proxy = pytypes.ModuleType(module.__name__)
+    for name in _code_names(code, attributes=True):
+        if hasattr(module, name):
+            setattr(proxy, name, _fresh(getattr(module, name), memo))
+    return proxy
 
 
 # -- the generated module -----------------------------------------------------------------
@@ -176,7 +252,11 @@ def compile_parameters(state_params, caps) -> tuple[int, str]:
     h.update(_source("", state_params, caps).encode())
     key = "p" + h.hexdigest()[:24]
     source = _source(key, state_params, caps)
-    return _load(key, source, functions)
+    name = f"ccdmpc_parameters_{key}"
+    if name in sys.modules:  # the same functions and values, already loaded
+        return int(sys.modules[name].evaluate.address), ""
+    memo: dict = {}
+    return _load(key, source, {k: _fresh(f, memo) for k, f in functions.items()})
 
 
 def _load(key: str, source: str, functions: dict) -> tuple[int, str]:
@@ -194,8 +274,6 @@ def _load(key: str, source: str, functions: dict) -> tuple[int, str]:
     except OSError as exc:
         return 0, f"the kernel cache {folder} is not writable ({exc})"
     name = f"ccdmpc_parameters_{key}"
-    if name in sys.modules:  # another model of the same structure, in this process
-        return int(sys.modules[name].evaluate.address), ""
     _PENDING[key] = functions
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
