@@ -226,3 +226,21 @@ def test_another_design_of_the_same_system_reuses_the_kernel(hev):
     other = model.with_design({name: 1.3 * value for name, value in model.design.items()})
     first = HoldFunctions(model, u).s.parameters_address
     assert first and HoldFunctions(other, u).s.parameters_address == first
+
+
+def test_hev_gradients_are_in_numbas_subset_and_equal_python(hev, rng):
+    """Every state-dependent HEV parameter's gradient compiles too (the Jacobian may
+    compile them next) and gives Python's partials."""
+    from ccdmpc.model.compiled_parameters import _fresh
+
+    model, u, xs, x0 = hev
+    s = HoldFunctions(model, u).s
+    gradients = [(g, len(getters)) for _, _, g, getters, _ in s.state_params]
+    gradients += [(g, 1) for _, _, _, g in s.caps]
+    for gradient, arity in gradients:
+        fresh = _fresh(gradient, {})
+        compiled = numba.njit(lambda a: fresh(a)) if arity == 1 else \
+            numba.njit(lambda a, b: fresh(a, b))
+        for _ in range(20):
+            args = tuple(float(v) for v in rng.uniform(-5.0, 500.0, size=arity))
+            assert tuple(compiled(*args)) == tuple(gradient(*args))

@@ -60,7 +60,7 @@ def read_table(name: str) -> tuple[np.ndarray, np.ndarray]:
 # -- battery open-circuit voltage (supplement Fig. 2) ---------------------------------------
 _SOC, _OCV = read_table("ocv_lipo_4v2_cell.csv")
 OCV_TABLE = SmoothTable(_SOC, _OCV)
-_OCV_VALUE = OCV_TABLE.value
+_OCV_VALUE, _OCV_SLOPE = OCV_TABLE.value, OCV_TABLE.slope
 
 
 def open_circuit_voltage(soc: float) -> float:
@@ -70,13 +70,13 @@ def open_circuit_voltage(soc: float) -> float:
 
 def open_circuit_voltage_derivative(soc: float) -> float:
     """d V_oc / d SOC, V (0 outside [0, 1])."""
-    return OCV_TABLE.derivative(soc)
+    return _OCV_SLOPE(soc)
 
 
 # -- engine torque (supplement Fig. 4) -------------------------------------------------------
 _RPM, _TORQUE = read_table("engine_torque_envelope_2zr_fxe.csv")
 ENGINE_ENVELOPE = SmoothTable(_RPM * RPM_TO_RAD_S, _TORQUE)
-_ENVELOPE_VALUE = ENGINE_ENVELOPE.value
+_ENVELOPE_VALUE, _ENVELOPE_SLOPE = ENGINE_ENVELOPE.value, ENGINE_ENVELOPE.slope
 
 
 def engine_torque(throttle: float, omega: float) -> float:
@@ -94,7 +94,7 @@ def engine_torque(throttle: float, omega: float) -> float:
 
 def engine_torque_gradient(throttle: float, omega: float) -> tuple[float, float]:
     """(d tau_e / d throttle, d tau_e / d omega)."""
-    return ENGINE_ENVELOPE(omega), throttle * ENGINE_ENVELOPE.derivative(omega)
+    return _ENVELOPE_VALUE(omega), throttle * _ENVELOPE_SLOPE(omega)
 
 
 # -- one-way clutch on the engine shaft (not in the supplement; ASSUMPTIONS.md) -------------
@@ -275,15 +275,15 @@ def aero_drag_alpha() -> Nonlinear:
 def rolling_resistance_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
     """Supplement Eq. (3), wheels edge 3 (type 1): f_w2 = 0.0178 cos(theta_g(x_2)) f_sig(x_tail)."""
 
-    angle = grade.angle
+    angle, slope = grade.angle, grade.angle_derivative
 
     def value(w: float, d: float) -> float:
         return 0.0178 * math.cos(angle(d)) * f_sig(w)
 
     def gradient(w: float, d: float) -> tuple[float, float]:
-        th = grade(d)
+        th = angle(d)
         return (0.0178 * math.cos(th) * f_sig_derivative(w),
-                -0.0178 * math.sin(th) * grade.derivative(d) * f_sig(w))
+                -0.0178 * math.sin(th) * slope(d) * f_sig(w))
 
     return Nonlinear("0.0178 * cos(theta_g(x2)) * f_sig(omega)", value, gradient,
                      ("tail", "vertex:2"))
@@ -291,11 +291,11 @@ def rolling_resistance_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
 
 def road_grade_alpha(grade: RoadGrade = FLAT_ROAD) -> Nonlinear:
     """Supplement Eq. (4), wheels edge 4 (type 1): f_w3 = 3.14 sin(theta_g(x_2)) (0 if flat)."""
-    angle = grade.angle
+    angle, slope = grade.angle, grade.angle_derivative
     return Nonlinear(
         name="3.14 * sin(theta_g(x2))",
         function=lambda d: 3.14 * math.sin(angle(d)),
-        gradient=lambda d: (3.14 * math.cos(grade(d)) * grade.derivative(d),),
+        gradient=lambda d: (3.14 * math.cos(angle(d)) * slope(d),),
         arguments=("vertex:2",),
     )
 
