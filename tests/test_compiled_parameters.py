@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import ccdmpc.model.hold_functions as hold_functions
+import ccdmpc.model.hold_structure as hold_structure
 from ccdmpc.graph.nonlinear import SmoothTable
 from ccdmpc.model import build_model
 from ccdmpc.model.compiled_parameters import compile_parameters, evaluate_point
@@ -92,7 +93,7 @@ def test_a_compiled_parameter_hold_equals_a_python_parameter_hold(hev, monkeypat
     model, u, xs, x0 = hev
     grid = np.linspace(0.0, 1.0, 11)
     compiled = Plant(build_model(build_system(25.0))).hold(0.0, 1.0, x0, u, grid)
-    monkeypatch.setattr(hold_functions, "compile_parameters", lambda *a: (0, "off"))
+    monkeypatch.setattr(hold_structure, "compile_parameters", lambda *a: (0, "off"))
     python_model = build_model(build_system(25.0))
     python = Plant(python_model).hold(0.0, 1.0, x0, u, grid)
     assert python_model.derived("compiled_structure", None).parameters_address == 0

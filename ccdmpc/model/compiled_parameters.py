@@ -1,7 +1,7 @@
 """A model's state-dependent nonlinear parameters as one compiled function (numba).
 
 Every right-hand side needs the problem's nonlinear edge parameters and capacitances at
-that point. As Python (:func:`ccdmpc.model.hold_functions._generated_parameters`) they cost
+that point. As Python (:func:`ccdmpc.model.hold_structure._generated_parameters`) they cost
 about 3 us a call plus the way out of the compiled step loop and back; here they are one
 C-callable function, generated per model with the argument indices as literals, which the
 step loop (:mod:`ccdmpc.model.bdf_steps`) and the energy audit's batch call through its
@@ -228,7 +228,7 @@ def compile_parameters(state_params, caps) -> tuple[int, str]:
     Parameters
     ----------
     state_params, caps
-        As :class:`ccdmpc.model.hold_functions._Structure` holds them: per edge
+        As :class:`ccdmpc.model.hold_structure.HoldStructure` holds them: per edge
         ``(j, function, gradient, getters, slots)`` with getters ``(source, index)``
         (0 input, 1 dynamic state, 2 sink); per curved capacitance
         ``(i, k, function, gradient)`` with ``k`` the dynamic position of state ``i``.

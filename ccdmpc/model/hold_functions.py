@@ -23,141 +23,13 @@ from ccdmpc.model.compiled import (
     jacobian_kernel,
     rhs_kernel,
 )
-from ccdmpc.model.compiled_parameters import (
-    compile_parameters,
-    evaluate_point,
-    evaluate_rows,
-)
+from ccdmpc.model.compiled_parameters import evaluate_point, evaluate_rows
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
+from ccdmpc.model.hold_structure import HoldStructure, _vectorizes
 from ccdmpc.model.sparse_lu import pack_factors
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
 _getrf = lapack.dgetrf
-
-
-class _Structure:
-    """Design-independent arrays of a model, packed for the kernels (built once)."""
-
-    def __init__(self, model: GraphModel) -> None:
-        n = model.n_states
-        # the algebraic rows' contributions first (stable: each row keeps its order)
-        order = np.argsort(~model.algebraic[model._c_rows], kind="stable")
-        new_position = np.empty_like(order)
-        new_position[order] = np.arange(order.size)
-        self.n_algebraic_contributions = int(model.algebraic[model._c_rows].sum())
-        self.ints = np.ascontiguousarray(np.vstack([
-            model._c_rows64, model._c_edges64, model._c_tails, model._c_heads,
-            model._c_inputs]).astype(np.int64)[:, order])
-        self.floats = np.ascontiguousarray(
-            np.column_stack([model._c_signs, model._c_coef])[order])
-        self.dyn = model.dynamic_index.astype(np.int64)
-        self.alg = model.algebraic_index.astype(np.int64)
-        self.header = np.array([n, model.n_edges, model.n_inputs, self.alg.size,
-                                self.n_algebraic_contributions], dtype=np.int64)
-        pos = np.full(n, -1)
-        pos[model.dynamic_index] = np.arange(model.dynamic_index.size)
-        self.alg_pos = np.full(n, -1, dtype=np.int64)
-        self.alg_pos[self.alg] = np.arange(self.alg.size)
-        # a parameter reading an algebraic state cannot be evaluated before the solve
-        self.supported = not model._alpha_reads_algebraic
-        self.input_only, self.state_params = [], []
-        g_rows, g_cols, g_contrib, g_slot = [], [], [], []
-        slot = 0
-        for j, param, is_input, idx in model._nonlinear_edges_py:
-            if all(is_input):
-                self.input_only.append((j, param.function, idx))
-                continue
-            # each argument: (0, i) input i, (1, k) dynamic state k, (2, s) sink s
-            getters = [(0, i) if inp else ((1, int(pos[i])) if i < n else (2, i - n))
-                       for inp, i in zip(is_input, idx, strict=True)]
-            grad_slots = []
-            for k, (inp, i) in enumerate(zip(is_input, idx, strict=True)):
-                if inp or i >= n:
-                    continue
-                for c in model._c_nonlinear[j]:
-                    g_rows.append(model._c_rows[c])
-                    g_cols.append(i)
-                    g_contrib.append(new_position[c])
-                    g_slot.append(slot)
-                grad_slots.append((k, slot))
-                slot += 1
-            self.state_params.append((j, param.function, param.gradient,
-                                      [(s_, int(i)) for s_, i in getters], grad_slots))
-        self.n_slots = slot
-        self.g_rows = np.array(g_rows, dtype=np.int64)
-        self.g_cols = np.array(g_cols, dtype=np.int64)
-        self.g_contrib = np.array(g_contrib, dtype=np.int64)
-        self.g_slot = np.array(g_slot, dtype=np.int64)
-        self.caps = [(i, int(pos[i]), p.function, p.gradient) for i, p in
-                     model._nonlinear_caps]
-        self.evaluate, self.gradients = _generated_parameters(self.state_params, self.caps)
-        #: the compiled ``evaluate`` (:mod:`ccdmpc.model.compiled_parameters`): its address,
-        #: 0 when the parameters stay Python, and why; checked against Python once
-        self.parameters_address, self.parameters_reason = (
-            compile_parameters(self.state_params, self.caps) if self.supported and
-            not any(callable(sink.value) for sink in model.graph.sinks)
-            else (0, "not a compiled right-hand side (or a sink varies in time)"))
-        self.parameters_checked = False
-        # the structure of df/dx among the states: which dynamic columns reach the
-        # algebraic rows, and where the dynamic rows read algebraic columns
-        struct = np.zeros((n, n), dtype=bool)
-        rows, tails, heads = model._c_rows, model._c_tails, model._c_heads
-        struct[rows[tails < n], tails[tails < n]] = True
-        struct[rows[heads < n], heads[heads < n]] = True
-        struct[self.g_rows, self.g_cols] = True
-        self.ad_columns = np.flatnonzero(
-            struct[np.ix_(self.alg, self.dyn)].any(axis=0)).astype(np.int64)
-        self.da_rows, self.da_cols = (v.astype(np.int64) for v in
-                                      np.nonzero(struct[np.ix_(self.dyn, self.alg)]))
-        self.e_tails, self.e_heads = model._f_tails, model._f_heads
-        self.e_inputs, self.e_coef = model._f_inputs, model._f_coef
-        self.vectorizes: dict[int, bool] = {}
-
-
-def _generated_parameters(state_params, caps):
-    """Python functions ``evaluate(x, u, s, a, c, psi, psi_c)``, writing every
-    state-dependent ``psi * alpha`` into ``a`` and capacitance into ``c``, and
-    ``gradients(x, u, s, g, dc, psi, psi_c)``, writing their partials in the states.
-
-    Generated once per model: straight-line calls with the argument indices as literals
-    (a generic loop over the parameters costs as much again as the calls themselves).
-    """
-    names = {}
-    value = ["def evaluate(x, u, s, a, c, psi, psi_c):"]
-    gradient = ["def gradients(x, u, s, g, dc, psi, psi_c):"]
-    sources = ("u", "x", "s")
-    for j, function, grad, getters, slots in state_params:
-        names[f"f{j}"], names[f"g{j}"] = function, grad
-        args = ", ".join(f"{sources[src]}[{i}]" for src, i in getters)
-        value.append(f"    a[{j}] = f{j}({args}) * psi[{j}]")
-        if slots:
-            gradient.append(f"    d = g{j}({args})")
-            gradient.extend(f"    g[{slot}] = d[{k}] * psi[{j}]" for k, slot in slots)
-    for i, k, function, grad in caps:
-        names[f"c{i}"], names[f"dc{i}"] = function, grad
-        value.append(f"    c[{i}] = c{i}(x[{k}]) * psi_c[{i}]")
-        gradient.append(f"    dc[{i}] = dc{i}(x[{k}])[0] * psi_c[{i}]")
-    source = "\n".join([*value, "    return None", *gradient, "    return None"])
-    exec(compile(source, "<ccdmpc parameters>", "exec"), names)  # noqa: S102
-    return names["evaluate"], names["gradients"]
-
-
-def _vectorizes(function, args, n: int) -> bool:
-    """Whether ``function`` evaluates elementwise on arrays (checked once per model on
-    the first points it meets: the same values as scalar calls, to rounding)."""
-    k = min(n, 4)
-    columns = [np.broadcast_to(np.asarray(v, dtype=float), (n,))[:k] for v in args]
-    if not any(np.ndim(v) for v in args):
-        return False
-    try:
-        values = np.broadcast_to(np.asarray(function(*[v if np.ndim(a) else float(v[0])
-                                                       for v, a in zip(columns, args,
-                                                                       strict=True)]),
-                                            dtype=float), (k,))
-    except (TypeError, ValueError):
-        return False
-    scalar = [float(function(*[float(v[q]) for v in columns])) for q in range(k)]
-    return bool(np.allclose(values, scalar, rtol=1e-12, atol=0.0))
 
 
 class HoldFunctions:
@@ -173,7 +45,7 @@ class HoldFunctions:
     def __init__(self, model: GraphModel, u: np.ndarray) -> None:
         self.model = model
         self.u = np.array(u, dtype=float)
-        self.s = s = model.derived("compiled_structure", _Structure)
+        self.s = s = model.derived("compiled_structure", HoldStructure)
         n, ne, nu, na = model.n_states, model.n_edges, model.n_inputs, s.alg.size
         self.z = np.zeros(n + model.n_sinks)
         self.z[s.alg] = model._x_alg_guess
