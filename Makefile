@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml requirements.lock
 # The main job: the Section V.B validation of the base design over the full UDDS, then
 # its variants in experiments/validation/ on 2 workers (ablation, phi_2 = 0.4, rtol 1e-6
 # reruns, a second design); writes results/validation/ and results/validation.md.
-# About 3 minutes here (11 s for the base run; session 4).
+# About 1.5 minutes here (10 s for the base run; session 6).
 run: $(STAMP)
 	$(PY) -m ccdmpc.cli run-main
 
