@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run validation test test-all bench tables short-studies studies lint clean
+.PHONY: run validation test test-all bench tables short-studies studies lint clean clean-numba
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -67,5 +67,11 @@ short-studies: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks
 
-clean:
+# numba's on-disk caches are keyed by each function's own file: after editing a compiled
+# helper that another file's compiled function calls, `make clean-numba` (see README).
+clean-numba:
+	find ccdmpc -name '*.nbi' -delete -o -name '*.nbc' -delete
+	rm -rf "$${CCDMPC_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/ccdmpc/kernels}"
+
+clean: clean-numba
 	rm -rf $(VENV) .pytest_cache

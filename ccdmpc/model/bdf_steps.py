@@ -39,7 +39,7 @@ from ccdmpc.model.bdf_kernels import (
 )
 from ccdmpc.model.compiled import rhs_kernel
 from ccdmpc.model.compiled_parameters import call_parameters
-from ccdmpc.model.sparse_lu import factor_newton_matrix
+from ccdmpc.model.lu_plans import factor_planned, new_plans, set_pattern
 
 #: What the compiled loop calls back, per thread (set by :func:`run_steps` around one run):
 #: the right-hand side, the Jacobian, and the hold's :class:`HoldFunctions` when its kernel
@@ -137,13 +137,16 @@ def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol,
 @numba.njit(cache=True)
 def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, gamma,
          error_const, max_step, newton_tol, sample_times, samples, step_times, step_states,
-         counts, kernel_parts, use_kernel):
+         counts, kernel_parts, use_kernel, plans):
     """Steps from ``t`` to ``t_bound`` (forwards); returns (code, steps taken).
 
     ``counts`` = [rhs, jacobians, LU factorizations]; ``step_times`` / ``step_states``
     are filled row by row (sized for the maximum number of steps: more is a failure).
+    ``plans`` are the Newton matrix's factorization plans (:mod:`ccdmpc.model.lu_plans`),
+    kept between holds.
     """
     n = y.size
+    set_pattern(J, plans)
     y_predict, scale, psi, dy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     lu_ints = np.zeros(0, dtype=np.int64)
     lu_vals = np.zeros(0)
@@ -191,7 +194,7 @@ def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, ga
             while not converged:
                 if not have_lu:
                     counts[2] += 1
-                    lu_ints, lu_vals = factor_newton_matrix(J, c)
+                    lu_ints, lu_vals = factor_planned(J, c, plans)
                     have_lu = True
                 converged, n_iter, y_new, d = _solve_system(
                     t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts,
@@ -200,6 +203,7 @@ def _run(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, ga
                     if current_jac:
                         break
                     J = _call_jac(t_new, y_predict)
+                    set_pattern(J, plans)
                     counts[1] += 1
                     have_lu = False
                     current_jac = True
@@ -285,6 +289,7 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
                  np.zeros((0, 0)), 0.0, np.zeros(0),
                  (0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
                   np.zeros(1, np.int64)))
+    plans = functions.lu_plans() if hasattr(functions, "lu_plans") else new_plans(n, 4)
     previous = getattr(_LOCAL, "callbacks", None)
     _LOCAL.callbacks = (rhs, solver.jac, functions)
     try:
@@ -294,7 +299,7 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
                              float(solver.rtol), atol, solver.alpha, solver.gamma,
                              solver.error_const, float(solver.max_step),
                              float(solver.newton_tol), times, samples, step_times,
-                             step_states, counts, parts, use_kernel)
+                             step_states, counts, parts, use_kernel, plans)
     finally:
         _LOCAL.callbacks = previous
     solver.nfev += int(counts[0])

@@ -12,6 +12,7 @@ parameter reads an algebraic state).
 
 from __future__ import annotations
 
+import threading
 import warnings
 
 import numpy as np
@@ -25,7 +26,8 @@ from ccdmpc.model.compiled import (
 )
 from ccdmpc.model.compiled_parameters import evaluate_point, evaluate_rows
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
-from ccdmpc.model.hold_structure import HoldStructure, _vectorizes
+from ccdmpc.model.hold_structure import HoldStructure, evaluates_elementwise
+from ccdmpc.model.lu_plans import new_plans
 from ccdmpc.model.sparse_lu import pack_factors
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
@@ -187,6 +189,15 @@ class HoldFunctions:
                       RuntimeWarning, stacklevel=3)
         return False
 
+    def lu_plans(self) -> tuple:
+        """The Newton-matrix factorization plans of this model, for this thread (kept
+        between holds: :mod:`ccdmpc.model.lu_plans`)."""
+        per_thread = self.s.__dict__.setdefault("lu_plans", {})
+        key = threading.get_ident()
+        if key not in per_thread:
+            per_thread[key] = new_plans(self.s.dyn.size)
+        return per_thread[key]
+
     def set_point(self, t: float, xd: np.ndarray) -> bool:
         """The parameters at ``(t, xd)``, into ``P``; whether the kernel may run (the
         algebraic LU of this input is known)."""
@@ -238,7 +249,7 @@ class HoldFunctions:
         for j, function, _, getters, _ in s.state_params:
             args = [columns[src][i] for src, i in getters]
             if j not in s.vectorizes:
-                s.vectorizes[j] = _vectorizes(function, args, k)
+                s.vectorizes[j] = evaluates_elementwise(function, args, k)
             if s.vectorizes[j]:
                 values = function(*args)
             else:

@@ -123,7 +123,7 @@ def _generated_parameters(state_params, caps):
     return names["evaluate"], names["gradients"]
 
 
-def _vectorizes(function, args, n: int) -> bool:
+def evaluates_elementwise(function, args, n: int) -> bool:
     """Whether ``function`` evaluates elementwise on arrays (checked once per model on
     the first points it meets: the same values as scalar calls, to rounding)."""
     k = min(n, 4)
@@ -141,4 +141,4 @@ def _vectorizes(function, args, n: int) -> bool:
     return bool(np.allclose(values, scalar, rtol=1e-12, atol=0.0))
 
 
-__all__ = ["HoldStructure"]
+__all__ = ["HoldStructure", "evaluates_elementwise"]

@@ -6,7 +6,8 @@ twenty times a hold). Dense LAPACK ``getrf`` does not use the sparsity; this ker
 the same partial-pivoting elimination (the pivot of each column is the first entry of
 largest magnitude, as ``getrf`` chooses) on a dense work array but updates only the
 nonzeros of each pivot row, and keeps the factors' nonzeros row by row, so a solve costs
-about the factors' nonzeros instead of ``n^2``.
+about the factors' nonzeros instead of ``n^2``. :mod:`ccdmpc.model.lu_plans` runs the same
+elimination without the scans, from the structure of earlier ones (the same factors).
 
 Storage: ``ints = [piv (n) | l_ptr (n + 1) | u_ptr (n + 1) | l_idx (n^2) | u_idx (n^2)]``
 and ``vals = [l_val (n^2) | u_val (n^2) | diagonal (n)]``.
