@@ -22,7 +22,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ccdmpc.model.sparse_lu import pack_factors
+from ccdmpc.model.sparse_lu import dense_eliminate, dense_pivot, pack_factors, swap_rows
 
 #: Plans kept per model (pattern x pivot sequence).
 SLOTS = 32
@@ -208,9 +208,9 @@ def factor_planned(J, c, plans):
     piv = np.empty(n, dtype=np.int64)
     cols = np.empty(n, dtype=np.int64)
     for k in range(n):
-        p = k
-        best = abs(W[k, k])
         if s >= 0:
+            p = k
+            best = abs(W[k, k])
             for e in range(cand_ptr[s, k], cand_ptr[s, k + 1]):
                 i = cand_idx[s, e]
                 v = abs(W[i, k])
@@ -220,20 +220,15 @@ def factor_planned(J, c, plans):
             if p != pivots[s, k]:
                 s = _agreeing(plans, s, k, p)
         else:
-            for i in range(k + 1, n):
-                v = abs(W[i, k])
-                if v > best:
-                    best = v
-                    p = i
+            p = dense_pivot(W, k)
         piv[k] = p
         if p != k:
-            for j in range(n):
-                W[k, j], W[p, j] = W[p, j], W[k, j]
+            swap_rows(W, k, p)
         d = W[k, k]
         if d == 0.0:
             continue
-        m = 0
         if s >= 0:
+            m = 0
             for e in range(cols_ptr[s, k], cols_ptr[s, k + 1]):
                 j = cols_idx[s, e]
                 if W[k, j] != 0.0:
@@ -247,16 +242,7 @@ def factor_planned(J, c, plans):
                     for q in range(m):
                         W[i, cols[q]] -= f * W[k, cols[q]]
         else:
-            for j in range(k + 1, n):
-                if W[k, j] != 0.0:
-                    cols[m] = j
-                    m += 1
-            for i in range(k + 1, n):
-                if W[i, k] != 0.0:
-                    f = W[i, k] / d
-                    W[i, k] = f
-                    for q in range(m):
-                        W[i, cols[q]] -= f * W[k, cols[q]]
+            dense_eliminate(W, k, d, cols)
     if s >= 0:
         clock[0] += 1
         used[s] = clock[0]

@@ -33,6 +33,44 @@ def factor_newton_matrix(J, c):
     return pack_factors(W, piv)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def dense_pivot(W, k):
+    """``getrf``'s pivot of column ``k``: the first row ``>= k`` of largest magnitude."""
+    p = k
+    best = abs(W[k, k])
+    for i in range(k + 1, W.shape[0]):
+        v = abs(W[i, k])
+        if v > best:
+            best = v
+            p = i
+    return p
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def swap_rows(W, k, p):
+    """Exchange rows ``k`` and ``p`` of ``W``."""
+    for j in range(W.shape[1]):
+        W[k, j], W[p, j] = W[p, j], W[k, j]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def dense_eliminate(W, k, d, cols):
+    """Step ``k`` below the pivot ``d``: the multipliers into column ``k``, and each row
+    with a nonzero there less its multiple of the pivot row's nonzeros (``cols`` scratch)."""
+    n = W.shape[0]
+    m = 0
+    for j in range(k + 1, n):
+        if W[k, j] != 0.0:
+            cols[m] = j
+            m += 1
+    for i in range(k + 1, n):
+        if W[i, k] != 0.0:
+            f = W[i, k] / d
+            W[i, k] = f
+            for q in range(m):
+                W[i, cols[q]] -= f * W[k, cols[q]]
+
+
 @numba.njit(cache=True, nogil=True)
 def factor_in_place(W, piv):
     """LU of ``W`` in place with partial pivoting, ``getrf``'s choices (the first entry of
@@ -41,31 +79,14 @@ def factor_in_place(W, piv):
     n = W.shape[0]
     cols = np.empty(n, dtype=np.int64)
     for k in range(n):
-        p = k
-        best = abs(W[k, k])
-        for i in range(k + 1, n):
-            v = abs(W[i, k])
-            if v > best:
-                best = v
-                p = i
+        p = dense_pivot(W, k)
         piv[k] = p
         if p != k:
-            for j in range(n):
-                W[k, j], W[p, j] = W[p, j], W[k, j]
+            swap_rows(W, k, p)
         d = W[k, k]
         if d == 0.0:
             continue
-        m = 0
-        for j in range(k + 1, n):
-            if W[k, j] != 0.0:
-                cols[m] = j
-                m += 1
-        for i in range(k + 1, n):
-            if W[i, k] != 0.0:
-                f = W[i, k] / d
-                W[i, k] = f
-                for q in range(m):
-                    W[i, cols[q]] -= f * W[k, cols[q]]
+        dense_eliminate(W, k, d, cols)
 
 
 @numba.njit(cache=True, nogil=True)
