@@ -58,7 +58,7 @@ def test_planned_factors_equal_the_dense_ones_for_the_vehicle(jacobians):
             for c in np.geomspace(1e-7, 1.0, 15):
                 _assert_same(J, c, plans)
                 pivoted.add(factor_newton_matrix(J, c)[0][:n].tobytes())
-    assert len(pivoted) > 3 and (plans[3] > 0).sum() >= 3  # several pivot sequences
+    assert len(pivoted) > 3 and (plans.used > 0).sum() >= 3  # several pivot sequences
 
 
 def test_planned_factors_equal_the_dense_ones_for_one_pattern_with_zeros(rng):

@@ -19,6 +19,8 @@ patterns and its factorizations about two dozen pivot sequences.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -28,18 +30,47 @@ from ccdmpc.model.sparse_lu import dense_eliminate, dense_pivot, pack_factors, s
 SLOTS = 32
 
 
-def new_plans(n: int, slots: int = SLOTS) -> tuple:
-    """Empty plans for ``n`` x ``n`` matrices, and the pattern of the current ``J``:
-    ``(hashes, patterns, pivots, used, clock, cand_ptr, cand_idx, cols_ptr, cols_idx,
-    rows_ptr, rows_idx, l_ptr, l_idx, u_ptr, u_idx, work, current, pattern_ids)``;
-    ``current`` = ``[hash, matching slots...]`` is set by :func:`set_pattern`; plans made
-    for the same pattern share a pattern id (``clock[1]`` counts them)."""
+class Plans(NamedTuple):
+    """The plans kept for one model (and thread), with the current ``J``'s pattern.
+
+    Per slot: the pattern's hash and entries, the pivot sequence, when it was last used
+    (0: empty) and a pattern id shared by the plans of one pattern; per step of a slot
+    (CSR rows): the candidate pivot rows (``cand``), the pivot row's columns (``cols``)
+    and the column's rows (``rows``) that may be nonzero; per row: the factors'
+    structure (``l``, ``u``). ``clock`` = [use counter, pattern ids given]; ``work`` the
+    elimination's work array; ``current`` = ``[hash, slots of the current pattern...]``
+    (:func:`set_pattern`).
+    """
+
+    hashes: np.ndarray
+    patterns: np.ndarray
+    pivots: np.ndarray
+    used: np.ndarray
+    clock: np.ndarray
+    cand_ptr: np.ndarray
+    cand_idx: np.ndarray
+    cols_ptr: np.ndarray
+    cols_idx: np.ndarray
+    rows_ptr: np.ndarray
+    rows_idx: np.ndarray
+    l_ptr: np.ndarray
+    l_idx: np.ndarray
+    u_ptr: np.ndarray
+    u_idx: np.ndarray
+    work: np.ndarray
+    current: np.ndarray
+    pattern_ids: np.ndarray
+
+
+def new_plans(n: int, slots: int = SLOTS) -> Plans:
+    """Empty plans for ``n`` x ``n`` matrices (``slots`` of them; 0: always dense)."""
     size = max(n * n, 1)
-    return (np.zeros(slots, np.int64), np.zeros((slots, n, n), np.uint8),
-            np.zeros((slots, n), np.int64), np.zeros(slots, np.int64), np.zeros(2, np.int64),
-            *(a for _ in range(5) for a in (np.zeros((slots, n + 1), np.int32),
-                                            np.zeros((slots, size), np.int32))),
-            np.zeros((n, n)), np.full(slots + 1, -1, np.int64), np.zeros(slots, np.int64))
+    csr = [a for _ in range(5) for a in (np.zeros((slots, n + 1), np.int32),
+                                         np.zeros((slots, size), np.int32))]
+    return Plans(np.zeros(slots, np.int64), np.zeros((slots, n, n), np.uint8),
+                 np.zeros((slots, n), np.int64), np.zeros(slots, np.int64),
+                 np.zeros(2, np.int64), *csr, np.zeros((n, n)),
+                 np.full(slots + 1, -1, np.int64), np.zeros(slots, np.int64))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -67,7 +98,8 @@ def _same_pattern(J, pattern):
 @numba.njit(cache=True, nogil=True)
 def set_pattern(J, plans):
     """Record ``J``'s pattern as the current one: its hash and the plans made for it."""
-    hashes, patterns, used, current, ids = plans[0], plans[1], plans[3], plans[16], plans[17]
+    hashes, patterns, used = plans.hashes, plans.patterns, plans.used
+    current, ids = plans.current, plans.pattern_ids
     h = _pattern_hash(J)
     current[:] = -1
     current[0] = h
@@ -89,10 +121,12 @@ def set_pattern(J, plans):
 def _build(J, piv, plans):
     """Make the plan of the current pattern and ``piv`` (replacing the least recently used
     one)."""
-    hashes, patterns, pivots, used, clock = plans[0], plans[1], plans[2], plans[3], plans[4]
-    cand_ptr, cand_idx, cols_ptr, cols_idx = plans[5], plans[6], plans[7], plans[8]
-    rows_ptr, rows_idx, l_ptr, l_idx = plans[9], plans[10], plans[11], plans[12]
-    u_ptr, u_idx, current = plans[13], plans[14], plans[16]
+    hashes, patterns, pivots = plans.hashes, plans.patterns, plans.pivots
+    used, clock = plans.used, plans.clock
+    cand_ptr, cand_idx = plans.cand_ptr, plans.cand_idx
+    cols_ptr, cols_idx = plans.cols_ptr, plans.cols_idx
+    rows_ptr, rows_idx, l_ptr, l_idx = plans.rows_ptr, plans.rows_idx, plans.l_ptr, plans.l_idx
+    u_ptr, u_idx, current = plans.u_ptr, plans.u_idx, plans.current
     n = J.shape[0]
     if used.size == 0:  # no plans kept
         return
@@ -114,10 +148,10 @@ def _build(J, piv, plans):
             same = current[m]
             break
     if same >= 0:
-        plans[17][s] = plans[17][same]
+        plans.pattern_ids[s] = plans.pattern_ids[same]
     else:
         clock[1] += 1
-        plans[17][s] = clock[1]
+        plans.pattern_ids[s] = clock[1]
     nc = nr = nq = 0
     for k in range(n):
         cand_ptr[s, k] = nc
@@ -169,7 +203,7 @@ def _build(J, piv, plans):
 def _agreeing(plans, s, k, p):
     """Another plan of the current pattern with ``s``'s pivots before step ``k`` and ``p``
     at it, or -1."""
-    pivots, current = plans[2], plans[16]
+    pivots, current = plans.pivots, plans.current
     for m in range(1, current.size):
         t = current[m]
         if t < 0:
@@ -190,9 +224,10 @@ def _agreeing(plans, s, k, p):
 def factor_planned(J, c, plans):
     """``(ints, vals)`` of ``I - c J``, equal to :func:`factor_newton_matrix`'s, with the
     plans of ``J``'s pattern (:func:`set_pattern` must have seen this ``J``)."""
-    used, clock, current, W = plans[3], plans[4], plans[16], plans[15]
-    cand_ptr, cand_idx, cols_ptr, cols_idx = plans[5], plans[6], plans[7], plans[8]
-    rows_ptr, rows_idx, pivots = plans[9], plans[10], plans[2]
+    used, clock, current, W = plans.used, plans.clock, plans.current, plans.work
+    cand_ptr, cand_idx = plans.cand_ptr, plans.cand_idx
+    cols_ptr, cols_idx = plans.cols_ptr, plans.cols_idx
+    rows_ptr, rows_idx, pivots = plans.rows_ptr, plans.rows_idx, plans.pivots
     n = J.shape[0]
     for i in range(n):
         for j in range(n):
@@ -255,7 +290,7 @@ def factor_planned(J, c, plans):
 def _pack_planned(W, piv, plans, s):
     """:func:`pack_factors` over the plan's structure (the same entries in the same
     order: the entries outside it are zero)."""
-    l_ptr, l_idx, u_ptr, u_idx = plans[11], plans[12], plans[13], plans[14]
+    l_ptr, l_idx, u_ptr, u_idx = plans.l_ptr, plans.l_idx, plans.u_ptr, plans.u_idx
     n = W.shape[0]
     ints = np.empty(2 * n + 2 + 2 * n * n, dtype=np.int64)
     vals = np.empty(2 * n * n + n)
@@ -283,4 +318,4 @@ def _pack_planned(W, piv, plans, s):
     return ints, vals
 
 
-__all__ = ["SLOTS", "factor_planned", "new_plans", "set_pattern"]
+__all__ = ["SLOTS", "Plans", "factor_planned", "new_plans", "set_pattern"]
