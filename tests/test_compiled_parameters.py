@@ -245,3 +245,11 @@ def test_hev_gradients_are_in_numbas_subset_and_equal_python(hev, rng):
         for _ in range(20):
             args = tuple(float(v) for v in rng.uniform(-5.0, 500.0, size=arity))
             assert tuple(compiled(*args)) == tuple(gradient(*args))
+
+
+def test_the_model_description_says_how_the_parameters_run():
+    from ccdmpc.results.describe import describe_model
+
+    assert "nonlinear parameters: 9 read a state, compiled into the plant" in \
+        describe_model("hev")
+    assert "nonlinear parameters: none reads a state" in describe_model("toys.thermal_loop")

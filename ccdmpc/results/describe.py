@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ccdmpc.model.graph_model import GraphModel
+from ccdmpc.model.hold_structure import HoldStructure
 from ccdmpc.problem import get_problem
 
 
@@ -24,6 +25,7 @@ def describe_model(problem: str, picture: str | None = None) -> str:
         f"  edges: {model.n_edges} (by type: "
         + ", ".join(f"{k}: {v}" for k, v in sorted(Counter(model.edge_types).items())) + ")",
         f"  inputs: {model.n_inputs}; design variables: {len(model.design_names)}",
+        f"  nonlinear parameters: {_parameters_line(model)}",
         "",
         "dynamic states:",
     ]
@@ -44,6 +46,18 @@ def describe_model(problem: str, picture: str | None = None) -> str:
         draw_graph(model, picture)
         lines.append(f"picture: {picture}")
     return "\n".join(lines)
+
+
+def _parameters_line(model: GraphModel) -> str:
+    """How the plant evaluates the state-dependent nonlinear parameters (README "Nonlinear
+    functions the plant compiles")."""
+    structure = model.derived("compiled_structure", HoldStructure)
+    count = len(structure.state_params) + len(structure.caps)
+    if count == 0:
+        return "none reads a state"
+    if structure.parameters_address:
+        return f"{count} read a state, compiled into the plant"
+    return f"{count} read a state, evaluated in Python ({structure.parameters_reason})"
 
 
 def draw_graph(model: GraphModel, path: str | Path) -> Path:
