@@ -12,10 +12,11 @@ compiles them as part of the generated function when every one of them, and ever
 they call, is in numba's subset (:mod:`ccdmpc.graph.jitable`). When not, or when the
 compiled values differ from Python's, the model keeps the Python path.
 
-The generated source is a file in the kernel cache (``CCDMPC_KERNEL_CACHE``, default
-``~/.cache/ccdmpc/kernels``) named by a hash of its text *and* of every function, number,
-tuple and array the problem's functions reach, so that numba's on-disk cache of it can
-never serve an edited function or table: an edit is another file.
+The generated source is a file in the kernel cache (:func:`kernel_cache_dir`) named by a
+hash of its text *and* of every function, number, tuple and array the problem's functions
+reach, so that numba's on-disk cache of it can never serve an edited function or table:
+an edit is another file. A system whose parameters read no state gets an empty function
+(the step loop then needs no call back at all).
 """
 
 from __future__ import annotations
@@ -260,6 +261,9 @@ def compile_parameters(state_params, caps) -> tuple[int, str]:
 
 
 def _load(key: str, source: str, functions: dict) -> tuple[int, str]:
+    """Write the generated module (once: the name is its content's hash) and import it,
+    which compiles ``evaluate`` or loads numba's cache of it; ``(address, reason)``. A
+    compile failure is remembered beside the file (``.failed``), so it is not retried."""
     folder = kernel_cache_dir()
     path = folder / f"ccdmpc_parameters_{key}.py"
     failed = path.with_suffix(".failed")
