@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ccdmpc.model.sparse_lu import dense_eliminate, dense_pivot, pack_factors, swap_rows
+from ccdmpc.model.sparse_lu import eliminate_from, newton_matrix_into, pack_factors, swap_rows
 
 #: Plans kept per model (pattern x pivot sequence).
 SLOTS = 32
@@ -229,10 +229,7 @@ def factor_planned(J, c, plans):
     cols_ptr, cols_idx = plans.cols_ptr, plans.cols_idx
     rows_ptr, rows_idx, pivots = plans.rows_ptr, plans.rows_idx, plans.pivots
     n = J.shape[0]
-    for i in range(n):
-        for j in range(n):
-            W[i, j] = -c * J[i, j]
-        W[i, i] += 1.0
+    newton_matrix_into(J, c, W)
     s = current[1] if current.size > 1 else -1  # the most recently used plan first
     for m in range(2, current.size):
         t = current[m]
@@ -242,27 +239,25 @@ def factor_planned(J, c, plans):
             s = t
     piv = np.empty(n, dtype=np.int64)
     cols = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        if s >= 0:
-            p = k
-            best = abs(W[k, k])
-            for e in range(cand_ptr[s, k], cand_ptr[s, k + 1]):
-                i = cand_idx[s, e]
-                v = abs(W[i, k])
-                if v > best:
-                    best = v
-                    p = i
-            if p != pivots[s, k]:
-                s = _agreeing(plans, s, k, p)
-        else:
-            p = dense_pivot(W, k)
+    k = 0
+    while s >= 0 and k < n:
+        p = k
+        best = abs(W[k, k])
+        for e in range(cand_ptr[s, k], cand_ptr[s, k + 1]):
+            i = cand_idx[s, e]
+            v = abs(W[i, k])
+            if v > best:
+                best = v
+                p = i
+        if p != pivots[s, k]:
+            s = _agreeing(plans, s, k, p)
+            if s < 0:
+                break
         piv[k] = p
         if p != k:
             swap_rows(W, k, p)
         d = W[k, k]
-        if d == 0.0:
-            continue
-        if s >= 0:
+        if d != 0.0:
             m = 0
             for e in range(cols_ptr[s, k], cols_ptr[s, k + 1]):
                 j = cols_idx[s, e]
@@ -276,13 +271,15 @@ def factor_planned(J, c, plans):
                     W[i, k] = f
                     for q in range(m):
                         W[i, cols[q]] -= f * W[k, cols[q]]
-        else:
-            dense_eliminate(W, k, d, cols)
+        k += 1
     if s >= 0:
         clock[0] += 1
         used[s] = clock[0]
         return _pack_planned(W, piv, plans, s)
-    _build(J, piv, plans)  # a pivot sequence without a plan: make it one
+    # no plan (left): the dense elimination from this step (its pivot search finds the
+    # same pivot), then the pivot sequence becomes a plan
+    eliminate_from(W, piv, k, cols)
+    _build(J, piv, plans)
     return pack_factors(W, piv)
 
 

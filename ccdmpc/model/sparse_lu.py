@@ -24,13 +24,20 @@ def factor_newton_matrix(J, c):
     """``(ints, vals)``: the factors of ``I - c J`` (see the module text)."""
     n = J.shape[0]
     W = np.empty((n, n))
+    newton_matrix_into(J, c, W)
+    piv = np.empty(n, dtype=np.int64)
+    factor_in_place(W, piv)
+    return pack_factors(W, piv)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def newton_matrix_into(J, c, W):
+    """``W = I - c J``."""
+    n = J.shape[0]
     for i in range(n):
         for j in range(n):
             W[i, j] = -c * J[i, j]
         W[i, i] += 1.0
-    piv = np.empty(n, dtype=np.int64)
-    factor_in_place(W, piv)
-    return pack_factors(W, piv)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -76,9 +83,13 @@ def factor_in_place(W, piv):
     """LU of ``W`` in place with partial pivoting, ``getrf``'s choices (the first entry of
     largest magnitude in each column; 0-based pivots into ``piv``), updating only the
     nonzeros of each pivot row and column."""
-    n = W.shape[0]
-    cols = np.empty(n, dtype=np.int64)
-    for k in range(n):
+    eliminate_from(W, piv, 0, np.empty(W.shape[0], dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def eliminate_from(W, piv, k0, cols):
+    """Steps ``k0`` to the end of :func:`factor_in_place` (``cols`` scratch)."""
+    for k in range(k0, W.shape[0]):
         p = dense_pivot(W, k)
         piv[k] = p
         if p != k:
