@@ -96,28 +96,35 @@ def test_compiled_bdf_takes_scipys_steps(points):
     assert np.max(np.abs(dense - ref.sol(samples).T) / scale) < 1e-3
 
 
-def test_the_lean_start_is_scipys_start_and_takes_the_same_steps(points):
-    """BDFStart leaves what scipy's BDF.__init__ leaves (bit for bit), so the steps match."""
+def _two_runs(points, builders):
+    """The hold from ``states[1]`` with each of two solvers (``build(functions, y0)``):
+    their accepted steps, states, samples and counts must be equal bit for bit; returns
+    each solver's start (as built)."""
     model, u, xs, states = points
     y0 = states[1][model.dynamic_index]
     samples = np.linspace(0.01, 0.2, 20)
-    runs = []
-    for lean in (False, True):
-        functions = HoldFunctions(model, u)
-        if lean:
-            solver = BDFStart(functions.rhs, functions.jac, 0.0, y0, 0.2, rtol=1e-5,
-                              atol=1e-5, max_step=0.5)
-        else:
-            solver = CompiledBDF(functions.rhs, 0.0, y0, 0.2, rhs=functions.rhs,
-                                 jac=functions.jac, rtol=1e-5, atol=1e-5, max_step=0.5)
-        start = (solver.h_abs, solver.newton_tol, solver.D[:2].copy(), solver.J.copy(),
-                 solver.alpha, solver.gamma, solver.error_const, solver.nfev, solver.njev)
-        runs.append((start, run_steps(solver, samples), solver.nfev, solver.nlu))
-    (start_a, run_a, nfev_a, nlu_a), (start_b, run_b, nfev_b, nlu_b) = runs
+    starts, runs = [], []
+    for build in builders:
+        solver = build(HoldFunctions(model, u), y0)
+        starts.append((solver.h_abs, solver.newton_tol, solver.D[:2].copy(), solver.J.copy(),
+                       solver.alpha, solver.gamma, solver.error_const, solver.nfev,
+                       solver.njev))
+        runs.append((run_steps(solver, samples), solver.nfev, solver.njev, solver.nlu))
+    (a, *counts_a), (b, *counts_b) = runs
+    assert a[0] and b[0] and counts_a == counts_b
+    for got, want in zip(a[2:], b[2:], strict=True):
+        np.testing.assert_array_equal(got, want)
+    return starts
+
+
+def test_the_lean_start_is_scipys_start_and_takes_the_same_steps(points):
+    """BDFStart leaves what scipy's BDF.__init__ leaves (bit for bit), so the steps match."""
+    start_a, start_b = _two_runs(points, [
+        lambda f, y0: CompiledBDF(f.rhs, 0.0, y0, 0.2, rhs=f.rhs, jac=f.jac, rtol=1e-5,
+                                  atol=1e-5, max_step=0.5),
+        lambda f, y0: BDFStart(f.rhs, f.jac, 0.0, y0, 0.2, rtol=1e-5, atol=1e-5,
+                               max_step=0.5)])
     for a, b in zip(start_a, start_b, strict=True):
-        np.testing.assert_array_equal(a, b)
-    assert run_a[0] and run_b[0] and (nfev_a, nlu_a) == (nfev_b, nlu_b)
-    for a, b in zip(run_a[2:], run_b[2:], strict=True):
         np.testing.assert_array_equal(a, b)
 
 
@@ -219,20 +226,13 @@ def test_compiled_step_loop_passes_a_right_hand_side_error_through():
 def test_the_loops_own_kernel_call_equals_the_python_right_hand_side(points):
     """run_steps runs a HoldFunctions' kernel inside its loop; through a plain callable it
     calls the same right-hand side from Python: the same steps, bit for bit."""
-    model, u, xs, states = points
-    y0 = states[1][model.dynamic_index]
-    samples = np.linspace(0.01, 0.2, 20)
-    runs = []
-    for wrap in (False, True):
-        functions = HoldFunctions(model, u)
-        rhs = (lambda t, y, f=functions: f.rhs(t, y)) if wrap else functions.rhs
-        solver = CompiledBDF(rhs, 0.0, y0, 0.2, rhs=rhs, jac=functions.jac, rtol=1e-5,
-                             atol=1e-5)
-        runs.append((run_steps(solver, samples), solver.nfev, solver.njev))
-    (a, nfev_a, njev_a), (b, nfev_b, njev_b) = runs
-    assert a[0] and b[0] and (nfev_a, njev_a) == (nfev_b, njev_b)
-    for got, want in zip(a[2:], b[2:], strict=True):
-        np.testing.assert_array_equal(got, want)
+    def build(wrap):
+        def solver(f, y0):
+            rhs = (lambda t, y: f.rhs(t, y)) if wrap else f.rhs
+            return CompiledBDF(rhs, 0.0, y0, 0.2, rhs=rhs, jac=f.jac, rtol=1e-5, atol=1e-5)
+        return solver
+
+    _two_runs(points, [build(False), build(True)])
 
 
 def test_holds_in_two_threads_equal_the_same_holds_in_turn(points):
