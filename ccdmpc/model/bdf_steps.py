@@ -89,10 +89,9 @@ def _call_rhs(t, y, kernel_parts, use_kernel):
         _python(RHS, t, y, f)
         return f
     z, P, idx, ints, floats, tol, work, parameters = kernel_parts
-    address, u, sinks, psi, psi_c, lu_ready = parameters
+    address, u, sinks, a, c, psi, psi_c, lu_ready = parameters
     if address != 0:
-        n, ne = idx[0], idx[1]
-        call_parameters(address, y, u, sinks, P[:ne], P[ne:ne + n], psi, psi_c)
+        call_parameters(address, y, u, sinks, a, c, psi, psi_c)
         known = lu_ready[0] != 0
     else:
         known = _python(PARAMETERS, t, y, f)
@@ -287,9 +286,10 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
     if not use_kernel:  # typed placeholders
         parts = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0), np.int64),
                  np.zeros((0, 0)), 0.0, np.zeros(0),
-                 (0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
-                  np.zeros(1, np.int64)))
-    plans = functions.lu_plans() if hasattr(functions, "lu_plans") else new_plans(n, 4)
+                 (0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
+                  np.zeros(0), np.zeros(1, np.int64)))
+    plans = functions.s.lu_plans() if hasattr(functions, "compiled_rhs_parts") \
+        else new_plans(n, 4)
     previous = getattr(_LOCAL, "callbacks", None)
     _LOCAL.callbacks = (rhs, solver.jac, functions)
     try:

@@ -12,7 +12,6 @@ parameter reads an algebraic state).
 
 from __future__ import annotations
 
-import threading
 import warnings
 
 import numpy as np
@@ -27,7 +26,6 @@ from ccdmpc.model.compiled import (
 from ccdmpc.model.compiled_parameters import evaluate_point, evaluate_rows
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.hold_structure import HoldStructure, evaluates_elementwise
-from ccdmpc.model.lu_plans import new_plans
 from ccdmpc.model.sparse_lu import pack_factors
 
 _TOL = 1e-10  # GraphModel.solve_algebraic's default acceptance
@@ -156,8 +154,9 @@ class HoldFunctions:
         """What :func:`ccdmpc.model.bdf_steps.run_steps` needs to run :func:`rhs_kernel` in
         its compiled loop: ``(z, P, idx, ints, floats, tol, work, parameters)``, or None
         when this model's right-hand side is not compiled. ``parameters`` is
-        ``(address, u, sinks, psi, psi_c, lu_ready)``: the compiled parameters' address
-        (0: the loop calls back for them) and what they read; ``xd`` is the hold's start."""
+        ``(address, u, sinks, a, c, psi, psi_c, lu_ready)``: the compiled parameters'
+        address (0: the loop calls back for them), what they read and the views of ``P``
+        they write; ``xd`` is the hold's start."""
         s = self.s
         if not s.supported:
             return None
@@ -166,8 +165,8 @@ class HoldFunctions:
             s.parameters_checked = True
             if not self._compiled_parameters_agree(xd):
                 s.parameters_address = address = 0
-        parameters = (address, self.u, self.z[self.model.n_states:], self.psi_array,
-                      self.psi_c_array, self.lu_ready)
+        parameters = (address, self.u, self.z[self.model.n_states:], self.a, self.c,
+                      self.psi_array, self.psi_c_array, self.lu_ready)
         return self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work, parameters
 
     def _compiled_parameters_agree(self, xd: np.ndarray) -> bool:
@@ -188,15 +187,6 @@ class HoldFunctions:
         warnings.warn(f"{s.parameters_reason}: the plant calls them in Python",
                       RuntimeWarning, stacklevel=3)
         return False
-
-    def lu_plans(self) -> tuple:
-        """The Newton-matrix factorization plans of this model, for this thread (kept
-        between holds: :mod:`ccdmpc.model.lu_plans`)."""
-        per_thread = self.s.__dict__.setdefault("lu_plans", {})
-        key = threading.get_ident()
-        if key not in per_thread:
-            per_thread[key] = new_plans(self.s.dyn.size)
-        return per_thread[key]
 
     def set_point(self, t: float, xd: np.ndarray) -> bool:
         """The parameters at ``(t, xd)``, into ``P``; whether the kernel may run (the

@@ -10,10 +10,13 @@ structure.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
-from ccdmpc.model.compiled_parameters import compile_parameters
+from ccdmpc.model.compiled_parameters import argument_list, compile_parameters, value_lines
 from ccdmpc.model.graph_model import GraphModel
+from ccdmpc.model.lu_plans import Plans, new_plans
 
 
 class HoldStructure:
@@ -93,6 +96,15 @@ class HoldStructure:
         self.e_tails, self.e_heads = model._f_tails, model._f_heads
         self.e_inputs, self.e_coef = model._f_inputs, model._f_coef
         self.vectorizes: dict[int, bool] = {}
+        self._lu_plans: dict[int, Plans] = {}
+
+    def lu_plans(self) -> Plans:
+        """The Newton-matrix factorization plans of this model for this thread (kept
+        between holds: :mod:`ccdmpc.model.lu_plans`)."""
+        key = threading.get_ident()
+        if key not in self._lu_plans:
+            self._lu_plans[key] = new_plans(self.dyn.size)
+        return self._lu_plans[key]
 
 
 def _generated_parameters(state_params, caps):
@@ -104,19 +116,15 @@ def _generated_parameters(state_params, caps):
     (a generic loop over the parameters costs as much again as the calls themselves).
     """
     names = {}
-    value = ["def evaluate(x, u, s, a, c, psi, psi_c):"]
+    value = ["def evaluate(x, u, s, a, c, psi, psi_c):", *value_lines(state_params, caps)]
     gradient = ["def gradients(x, u, s, g, dc, psi, psi_c):"]
-    sources = ("u", "x", "s")
     for j, function, grad, getters, slots in state_params:
         names[f"f{j}"], names[f"g{j}"] = function, grad
-        args = ", ".join(f"{sources[src]}[{i}]" for src, i in getters)
-        value.append(f"    a[{j}] = f{j}({args}) * psi[{j}]")
         if slots:
-            gradient.append(f"    d = g{j}({args})")
+            gradient.append(f"    d = g{j}({argument_list(getters)})")
             gradient.extend(f"    g[{slot}] = d[{k}] * psi[{j}]" for k, slot in slots)
     for i, k, function, grad in caps:
         names[f"c{i}"], names[f"dc{i}"] = function, grad
-        value.append(f"    c[{i}] = c{i}(x[{k}]) * psi_c[{i}]")
         gradient.append(f"    dc[{i}] = dc{i}(x[{k}])[0] * psi_c[{i}]")
     source = "\n".join([*value, "    return None", *gradient, "    return None"])
     exec(compile(source, "<ccdmpc parameters>", "exec"), names)  # noqa: S102
