@@ -5,7 +5,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run validation test test-all bench tables short-studies studies lint clean clean-numba
+.PHONY: run validation test test-all bench tables short-studies studies robustness lint clean \
+	clean-numba
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -63,6 +64,12 @@ short-studies: $(STAMP)
 	$(PY) -m ccdmpc.cli tables --store $(SHORT_STORE) --out results/short \
 		--plant-only plant_only_short --sequential sequential_short \
 		--simultaneous simultaneous_short --pareto-2obj pareto_2obj_short --trajectories
+
+# The roughness report: every design of experiments/robustness/designs.csv over the full
+# UDDS at the default plant tolerance and four reruns, and the phi_3 sweeps; resumable
+# (finished runs are kept in results/robustness/runs/). -> results/robustness.md
+robustness: $(STAMP)
+	$(PY) -m ccdmpc.cli robustness experiments/robustness/robustness.toml
 
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks

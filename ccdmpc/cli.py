@@ -132,6 +132,37 @@ def _study_names(args) -> dict:
             ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj")}
 
 
+def _cmd_robustness(args) -> int:
+    import time
+
+    from ccdmpc.results.robustness_report import divergence_lines, write_report
+    from ccdmpc.study.robustness import load_manifest, run_all
+    from ccdmpc.study.versions import EVALUATION_VERSION
+
+    manifest = load_manifest(args.manifest)
+    out = ensure_writable(args.out)
+    t0 = time.perf_counter()
+    records = run_all(manifest, out, workers=args.workers)
+    wall = time.perf_counter() - t0
+    evaluation_s = sum(r["figures"]["process_wall_s"] for r in records.values())
+    header = [
+        "# Roughness of the closed-loop evaluation", "",
+        f"Written by `ccdmpc robustness {args.manifest}` (`make robustness`) from the runs "
+        f"in `{out}/runs/`, evaluation version {EVALUATION_VERSION}, {manifest.cycle} in "
+        f"full. {len(records)} closed loops: the {len(manifest.designs)} designs of "
+        f"`{manifest.path.parent.name}/{manifest.path.with_name('designs.csv').name}` at the "
+        f"plant's default rtol = atol = 1e-5 and rerun at "
+        f"{', '.join(f'{t:g}' for t in manifest.tolerances)}, then the phi_3 sweeps.",
+        f"Their evaluations took {evaluation_s / 3600:.2f} h of worker time in all "
+        f"(about {evaluation_s / 3600 / manifest.workers:.2f} h on {manifest.workers} "
+        f"workers); this invocation ran for {wall / 60:.1f} min."]
+    extra = divergence_lines(out / "runs", manifest.divergence_designs,
+                             manifest.divergence_tolerance)
+    met = write_report(out / "runs", Path(args.report), header, extra)
+    print(f"wrote {args.report}: every target {'met' if met else 'NOT met'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ccdmpc`` command."""
     parser = argparse.ArgumentParser(prog="ccdmpc", description=__doc__.splitlines()[0])
@@ -191,6 +222,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", help="name of the study in the store")
     p.add_argument("--store", default="results/studies.sqlite")
     p.set_defaults(func=_cmd_status)
+
+    p = sub.add_parser("robustness", help="tolerance reruns of sampled designs and phi_3 "
+                       "sweeps over a full cycle: the roughness report (resumable)")
+    p.add_argument("manifest", nargs="?", default="experiments/robustness/robustness.toml")
+    p.add_argument("--out", default="results/robustness", help="runs go to OUT/runs/")
+    p.add_argument("--report", default="results/robustness.md")
+    p.add_argument("--workers", type=int, help="closed loops at a time (default: manifest)")
+    p.set_defaults(func=_cmd_robustness)
 
     p = sub.add_parser("run-main", help="the main job: the Section V.B validation")
     p.add_argument("--manifest", default="experiments/validate_base.toml")
