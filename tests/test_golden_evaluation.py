@@ -26,18 +26,18 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "6"
+PINNED_VERSION = "7"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.15428855101555825, "J_sc": 0.0, "J_en": 0.04275552280292673,
-          "mean_abs_speed_error_mph": 0.45764942543198306, "supplied_MJ": 0.11636788064082754,
-          "brake_MJ": 6.15903876029613e-08, "soc_delta_corr": 0.9981706235254829,
+    1.0: {"J_st": 0.13030270884442888, "J_sc": 0.0, "J_en": 0.04550809434829516,
+          "mean_abs_speed_error_mph": 0.3991232946996349, "supplied_MJ": 0.07799335817097365,
+          "brake_MJ": 6.076247452792928e-08, "soc_delta_corr": 0.9980275420845063,
           "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 3.3453615426524, "J_sc": 0.0, "J_en": 0.03505586212188694,
-          "mean_abs_speed_error_mph": 2.457194925595568, "supplied_MJ": 0.10152694853198085,
-          "brake_MJ": 0.007563337777638538, "soc_delta_corr": 0.9830773116026517,
+    3.0: {"J_st": 3.415218183830916, "J_sc": 0.0, "J_en": 0.03612517055413656,
+          "mean_abs_speed_error_mph": 2.509325339183472, "supplied_MJ": 0.023141266143207613,
+          "brake_MJ": 0.007765254060843048, "soc_delta_corr": 0.9890098737781982,
           "mpc_calls": 15, "mpc_failures": 0},
 }
 

@@ -349,7 +349,10 @@ def test_curves():
     assert nl.open_circuit_voltage(-0.1) == 3.3362 and nl.open_circuit_voltage_derivative(1.1) == 0
     rpm = np.arange(0.0, 6501.0, 5.0)
     w = rpm * nl.RPM_TO_RAD_S
-    tq = np.array([nl.engine_torque(1.0, x) for x in w])
+    # the shaft torque at full throttle: the fuelled torque less the engine's friction
+    # (engine edge 3, b_f omega forwards) is the full-load envelope
+    tq = np.array([nl.engine_torque(1.0, x) - (nl.one_way_clutch_damping(x) * x if x > 0
+                                                else 0.0) for x in w])
     assert tq.max() == pytest.approx(142.0) and rpm[tq.argmax()] == pytest.approx(4000.0)
     power = tq * w
     assert power.max() == pytest.approx(73e3, rel=0.01)
@@ -361,8 +364,12 @@ def test_curves():
     rising = (rpm > 0.0) & (rpm <= 4000.0)
     assert np.all(np.diff(tq[rising]) > 0.0)
     assert tq[rpm == 1200.0] == pytest.approx(107.0)
-    assert np.all(tq[rpm >= 6000] == 0) and tq.min() >= 0
-    assert nl.engine_torque(0.0, 400.0) == 0.0  # unfuelled engine
+    assert np.all(np.abs(tq[rpm >= 6000]) < 1e-9) and tq.min() >= -1e-9
+    assert nl.engine_torque(0.0, 400.0) == 0.0  # unfuelled engine: no fuelled torque ...
+    # ... and its friction: 0.07 N*m*s (about 1 bar of friction mean effective pressure of
+    # a 1.8 L engine at 2000 rpm: 1e5 Pa * 1.8e-3 m^3 / (4 pi) = 14.3 N*m)
+    assert nl.one_way_clutch_damping(2000 * nl.RPM_TO_RAD_S) * 2000 * nl.RPM_TO_RAD_S \
+        == pytest.approx(1e5 * 1.8e-3 / (4 * np.pi), rel=0.03)
     assert nl.f1_inertia(3) == pytest.approx(188.773) and nl.f2_mass(3) == pytest.approx(1825.328)
     assert nl.air_mass_flow(10.0) == pytest.approx(0.1509)
     assert nl.liquid_mass_flow(10.0) == pytest.approx(0.04)

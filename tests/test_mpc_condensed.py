@@ -207,3 +207,50 @@ def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
     assert not plan.success and "forced failure" in plan.status
     monkeypatch.undo()
     assert mpc.solve(lin, x, u, ref, sinks).success  # the solver is rebuilt
+
+
+def test_shaping_terms_scale_with_a_larger_tracking_weight():
+    """max(1, phi_3 / reference): stated weights at and below the reference, scaled above."""
+    for weight, scale in ((10.0, 1.0), (100.0, 1.0), (1000.0, 10.0), (1e5, 1000.0)):
+        s = MPCSettings(tracking_weight=weight)
+        assert s.shaping_scale == scale
+        assert s.change_weight == s.input_change_weight * scale
+        assert s.effort_weight == s.input_effort_weight * scale
+    assert MPCSettings(tracking_weight=1e4, shaping_reference_weight=0.0).shaping_scale == 1.0
+    with pytest.raises(ValueError, match="shaping_reference_weight"):
+        MPCSettings(shaping_reference_weight=-1.0)
+
+
+@pytest.mark.parametrize("k", [0, 2])
+def test_ten_times_phi_3_is_the_reference_cost_with_a_tenth_of_the_prices(hev, k):
+    """Dividing the phi_3 = 1000 cost by 10 gives the phi_3 = 100 cost with the energy
+    prices and the bound weights at a tenth: same optimum, a tenth of the objective, when
+    no soft bound is active (checked on the plans' slack-free predictions)."""
+    from dataclasses import replace
+
+    model, spec, mpc = hev
+    lin, x, u, ref, sinks = instance(model, k)
+    big = make_controller(model, spec, replace(mpc.settings, tracking_weight=1000.0),
+                          DATA["prediction_algebraic"])
+    ref_weight = make_controller(model, spec, replace(mpc.settings, energy_price_scale=0.1),
+                                 DATA["prediction_algebraic"])
+    plan_big = tight_plan(big, lin, x, u, ref, sinks)
+    plan_ref = tight_plan(ref_weight, lin, x, u, ref, sinks)
+    for b in spec.bounds:  # the bounds are inactive, so their weights play no part
+        i = model.state_names.index(b.state)
+        assert np.all((plan_ref.states[1:, i] >= b.lower) & (plan_ref.states[1:, i] <= b.upper))
+    assert plan_big.objective == pytest.approx(10 * plan_ref.objective, rel=1e-6)
+    assert_same_optimum(mpc, plan_big, replace(plan_ref, objective=10 * plan_ref.objective),
+                        1e-6, 1e-5, 1e-3)
+
+
+def test_condensed_optimum_equals_the_oracle_at_a_scaled_phi_3(hev):
+    model, spec, mpc = hev
+    from dataclasses import replace
+
+    settings = replace(mpc.settings, tracking_weight=1000.0)
+    lin, x, u, ref, sinks = instance(model, 1)
+    condensed = make_controller(model, spec, settings, DATA["prediction_algebraic"])
+    direct = DirectClarabelMPC(model, spec, settings, DATA["prediction_algebraic"])
+    assert_same_optimum(mpc, tight_plan(condensed, lin, x, u, ref, sinks),
+                        direct.solve(lin, x, u, ref, sinks), 1e-8, 1e-5, 1e-3)

@@ -9,8 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ccdmpc.results.robustness_report import pairs, pooled, relative_change, sweep_lines, \
-    write_report
+from ccdmpc.results.robustness_report import (
+    pairs,
+    pooled,
+    relative_change,
+    sweep_lines,
+    write_report,
+)
 from ccdmpc.study.divergence import departures, growth, signal_scales
 from ccdmpc.study.manifest import ManifestError
 from ccdmpc.study.robustness import draw_designs, load_manifest, plan_runs

@@ -177,7 +177,7 @@ class DirectClarabelMPC:
             qp.square(row, const - reference[j], st.tracking_weight)
             for reg in spec.regulated:
                 row, const = state_row(j, reg.state)
-                qp.square(row, const - reg.reference, reg.weight)
+                qp.square(row, const - reg.reference, reg.weight * st.shaping_scale)
             for b, bound in enumerate(spec.bounds):
                 s = np.zeros(nz)
                 s[N * (n_d + m) + (j - 1) * nb + b] = 1.0
@@ -212,14 +212,14 @@ class DirectClarabelMPC:
         rng = np.maximum(model.input_upper - model.input_lower, 1e-12)
         for k in range(model.n_inputs):
             for j in range(st.horizon):
-                if st.input_change_weight > 0:
+                if st.change_weight > 0:
                     previous = (u_row(j - 1, k), 0.0) if j else (0.0, float(u_last[k]))
                     qp.square((u_row(j, k) - previous[0]) / rng[k], -previous[1] / rng[k],
-                              st.input_change_weight)
+                              st.change_weight)
                 effort = self.spec.input_effort.get(model.input_names[k], 0.0)
-                if st.input_effort_weight > 0 and effort > 0:
+                if st.effort_weight > 0 and effort > 0:
                     qp.square(u_row(j, k) / rng[k], -model.input_lower[k] / rng[k],
-                              st.input_effort_weight * effort)
+                              st.effort_weight * effort)
 
     def _energy_price(self, qp: _QP, lin, x_now, x_row, u_row, step, mean, alg_map, dyn,
                       alg) -> None:

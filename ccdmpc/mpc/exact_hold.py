@@ -108,7 +108,8 @@ class ExactHoldMPC(CentralizedMPC):
                              dtype=int))
         nb, nq = len(spec.bounds), 1 + self.regulated.size
         self.n_out = nq + nb
-        self.reg_scale = np.sqrt([r.weight for r in spec.regulated])
+        self.reg_scale = np.sqrt([r.weight * self.settings.shaping_scale
+                                 for r in spec.regulated])
         self.reg_ref = np.array([r.reference for r in spec.regulated], float)
         self.price = np.zeros(self.model.n_edges)
         for label, price in spec.energy_prices.items():
@@ -296,15 +297,15 @@ def input_quadratic(mpc: CentralizedMPC, m: int, N: int):
     settings, model = mpc.settings, mpc.model
     rng = mpc.input_range
     Q = np.zeros((m * N, m * N))
-    rho = settings.input_change_weight if m else 0.0
+    rho = settings.change_weight if m else 0.0
     if rho > 0:
         D = np.eye(N) - np.eye(N, k=-1)  # (u_j - u_{j-1}), u_{-1} = u_last
         Q += np.kron(D.T @ D, np.diag(rho / rng ** 2))
     mpc.effort = np.zeros(m)
     for name, weight in mpc.spec.input_effort.items():
         mpc.effort[model.input_names.index(name)] = weight
-    eff = settings.input_effort_weight * mpc.effort / rng ** 2 \
-        if settings.input_effort_weight > 0 else np.zeros(m)
+    eff = settings.effort_weight * mpc.effort / rng ** 2 \
+        if settings.effort_weight > 0 else np.zeros(m)
     Q += np.kron(np.eye(N), np.diag(eff))
     lower = model.input_lower
 

@@ -151,7 +151,8 @@ class CentralizedMPC:
         self.regulated = np.array([names_index[r.state] for r in spec.regulated], dtype=int)
         if self.regulated.size:
             ref = np.array([[r.reference] for r in spec.regulated])
-            w = np.sqrt(np.array([[r.weight] for r in spec.regulated]))
+            w = np.sqrt(np.array([[r.weight * self.settings.shaping_scale]
+                                 for r in spec.regulated]))
             reg_error = cp.Variable((self.regulated.size, N + 1), name="regulation_error")
             cons.append(reg_error == X[self.regulated, :] - ref)
             objective = objective + cp.sum_squares(cp.multiply(w, reg_error))
@@ -199,19 +200,19 @@ class CentralizedMPC:
     def _input_terms(self, U, m: int, N: int):
         """Input-change and input-effort penalties (range-normalized)."""
         terms = 0
-        if self.settings.input_change_weight > 0 and m:
+        if self.settings.change_weight > 0 and m:
             scale = (1.0 / self.input_range)[:, None]
             previous = cp.hstack([cp.reshape(self.p_ulast, (m, 1), order="F"), U[:, : N - 1]])
-            terms = terms + self.settings.input_change_weight * cp.sum_squares(
+            terms = terms + self.settings.change_weight * cp.sum_squares(
                 cp.multiply(scale, U - previous))
         self.effort = np.zeros(m)
         for name, weight in self.spec.input_effort.items():
             self.effort[self.model.input_names.index(name)] = weight
-        if self.settings.input_effort_weight > 0 and np.any(self.effort > 0):
+        if self.settings.effort_weight > 0 and np.any(self.effort > 0):
             k = np.flatnonzero(self.effort > 0)
             lower = self.model.input_lower[k][:, None]
             scale = (np.sqrt(self.effort[k]) / self.input_range[k])[:, None]
-            terms = terms + self.settings.input_effort_weight * cp.sum_squares(
+            terms = terms + self.settings.effort_weight * cp.sum_squares(
                 cp.multiply(scale, U[k, :] - lower))
         return terms
 

@@ -52,6 +52,17 @@ class MPCSettings:
     energy_price_scale : float
         Scale of the problem's energy prices (``ControlSpec.energy_prices``) in the cost:
         1 (default) uses them as declared, 0 reproduces the paper's Eq. (12).
+    shaping_reference_weight : float
+        The tracking weight phi_3 at which the shaping terms (the input-change penalty,
+        the input effort and the problem's regulated states) carry their stated weights;
+        at a larger phi_3 they are scaled by ``phi_3 / shaping_reference_weight``, so that
+        they break the same ties at every phi_3 and phi_3 trades tracking against what it
+        should: the energy prices and the soft state bounds. Below it they keep their
+        stated weights (smaller tie-breakers made the closed loop rough: a tolerance rerun
+        of a phi_3 = 25 design moved J_st by 33 % with them scaled down, by 0.7 % without,
+        results/robustness.md). 0 keeps them fixed whatever
+        phi_3 (then, at large phi_3, they no longer break ties: tracking got worse as phi_3
+        grew, README "Decisions where the paper is silent").
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     reduction : {"auto", "eigen", "none"}
@@ -88,11 +99,30 @@ class MPCSettings:
     input_change_weight: float = 1000.0
     input_effort_weight: float = 1e-2
     energy_price_scale: float = 1.0
+    shaping_reference_weight: float = 100.0
     solver: str = "CLARABEL"
     reduction: str = "auto"
     fastest_mode_s: float = 0.05
     discretization: str = "exact_hold"
     backend: str = "auto"
+
+    @property
+    def shaping_scale(self) -> float:
+        """Factor on every shaping term: ``max(1, phi_3 / shaping_reference_weight)`` (1
+        when the reference is 0)."""
+        if self.shaping_reference_weight > 0:
+            return max(1.0, self.tracking_weight / self.shaping_reference_weight)
+        return 1.0
+
+    @property
+    def change_weight(self) -> float:
+        """The input-change penalty as it enters the cost (scaled, see ``shaping_scale``)."""
+        return self.input_change_weight * self.shaping_scale
+
+    @property
+    def effort_weight(self) -> float:
+        """The input-effort scale as it enters the cost (scaled, see ``shaping_scale``)."""
+        return self.input_effort_weight * self.shaping_scale
 
     @property
     def backend_name(self) -> str:
@@ -140,6 +170,8 @@ class MPCSettings:
             raise ValueError("energy_price_scale must be >= 0")
         if not self.input_effort_weight >= 0:
             raise ValueError("input_effort_weight must be >= 0")
+        if not self.shaping_reference_weight >= 0:
+            raise ValueError("shaping_reference_weight must be >= 0")
         import cvxpy as cp
 
         if self.solver not in cp.installed_solvers():

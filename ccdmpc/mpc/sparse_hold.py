@@ -116,7 +116,7 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
         else:
             k = alg_pos[i]
             value = M[k] @ X[:, 1:] + Nm[k] @ U + c[k]
-        cost = cost + reg.weight * cp.sum_squares(value - reg.reference)
+        cost = cost + reg.weight * settings.shaping_scale * cp.sum_squares(value - reg.reference)
     if spec.bounds:
         S = cp.Variable((len(spec.bounds), N), nonneg=True, name="slack")
         for b, bound in enumerate(spec.bounds):
@@ -124,14 +124,14 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
             cons += [xb >= bound.lower - S[b], xb <= bound.upper + S[b]]
             cost = cost + bound.weight * cp.sum_squares(S[b])
     rng = mpc.input_range
-    rho = settings.input_change_weight
+    rho = settings.change_weight
     if rho > 0:
         previous = cp.hstack([np.asarray(u_last, float)[:, None], U[:, :N - 1]])
         cost = cost + rho * cp.sum_squares(cp.multiply((1.0 / rng)[:, None], U - previous))
-    if settings.input_effort_weight > 0:
+    if settings.effort_weight > 0:
         for name, weight in spec.input_effort.items():
             k = model.input_names.index(name)
-            cost = cost + settings.input_effort_weight * weight / rng[k] ** 2 \
+            cost = cost + settings.effort_weight * weight / rng[k] ** 2 \
                 * cp.sum_squares(U[k, :] - model.input_lower[k])
     if mpc.priced:
         g_x, g_u, _ = model.edge_flow_gradient(lin.x, lin.u, lin.xs, mpc.prices_now(x_now))

@@ -79,6 +79,12 @@ ENGINE_ENVELOPE = SmoothTable(_RPM * RPM_TO_RAD_S, _TORQUE)
 _ENVELOPE_VALUE, _ENVELOPE_SLOPE = ENGINE_ENVELOPE.value, ENGINE_ENVELOPE.slope
 
 
+#: Viscous friction of the engine, N*m*s: friction torque ENGINE_FRICTION * omega at every
+#: throttle (motoring friction of an unfuelled engine); the fuelled torque adds it back at
+#: full throttle, so the full-load torque stays the envelope (ASSUMPTIONS.md section 12a).
+ENGINE_FRICTION = 0.07
+
+
 def engine_torque(throttle: float, omega: float) -> float:
     """tau_e = throttle * envelope(omega), N*m (omega in rad/s).
 
@@ -89,12 +95,14 @@ def engine_torque(throttle: float, omega: float) -> float:
     data/README.md and ASSUMPTIONS.md section 4. Linear in the throttle; an unfuelled engine
     (throttle 0) gives no torque.
     """
-    return throttle * _ENVELOPE_VALUE(omega)
+    return throttle * (_ENVELOPE_VALUE(omega) + ENGINE_FRICTION * max(omega, 0.0))
 
 
 def engine_torque_gradient(throttle: float, omega: float) -> tuple[float, float]:
     """(d tau_e / d throttle, d tau_e / d omega)."""
-    return _ENVELOPE_VALUE(omega), throttle * _ENVELOPE_SLOPE(omega)
+    friction = ENGINE_FRICTION * max(omega, 0.0)
+    slope = ENGINE_FRICTION if omega > 0.0 else 0.0
+    return _ENVELOPE_VALUE(omega) + friction, throttle * (_ENVELOPE_SLOPE(omega) + slope)
 
 
 # -- one-way clutch on the engine shaft (not in the supplement; ASSUMPTIONS.md) -------------
@@ -117,8 +125,9 @@ def _clutch_lock(omega: float) -> float:
 
 
 def one_way_clutch_damping(omega: float) -> float:
-    """b(omega) = B / (1 + exp((omega - omega_0) / w)), N*m*s: B backwards, ~0 forwards."""
-    return ONE_WAY_CLUTCH_DAMPING * _clutch_lock(omega)
+    """b(omega) = B / (1 + exp((omega - omega_0) / w)) + b_f, N*m*s: B backwards, the
+    engine's friction b_f forwards."""
+    return ONE_WAY_CLUTCH_DAMPING * _clutch_lock(omega) + ENGINE_FRICTION
 
 
 def one_way_clutch_damping_derivative(omega: float) -> float:
