@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml requirements.lock
 # The main job: the Section V.B validation of the base design over the full UDDS, then
 # its variants in experiments/validation/ on 2 workers (ablation, phi_2 = 0.4, rtol 1e-6
 # reruns, a second design); writes results/validation/ and results/validation.md.
-# About 1.5 minutes here (10 s for the base run; session 6).
+# About 1.5 minutes here (10 s for the base run).
 run: $(STAMP)
 	$(PY) -m ccdmpc.cli run-main
 
@@ -31,7 +31,7 @@ test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
 # Full benchmark: the MPC call part by part, whole-UDDS evaluations for each phi_1, the
-# throughput runs, the plant-accuracy table. The committed report (session 4) compared
+# throughput runs, the plant-accuracy table. The committed report compared
 # against worktrees of the session-3 main and of eb84cc9 (git worktree add ../base eb84cc9):
 # make bench BENCH_ARGS="--repeats 2 --compare ../main ../base --parts-clocks cpu \
 #     --whole-vs ../base --whole-rounds 3"        (about 15 minutes here)
