@@ -361,7 +361,7 @@ PROFILE_NOTES = [
     "  right-hand sides, about 1,800 Jacobians, 25k LU factorizations). Each hold's start",
     "  (scipy's first right-hand side, `select_initial_step`, first Jacobian, the first",
     "  factorization at the new input) about 0.22 ms, 0.3 s a cycle; the compiled step loop",
-    "  (`ccdmpc/model/bdf_steps.py`, scipy's `_step_impl` line by line) 1.8 s. The problem's",
+    "  (`ccdmpc/model/scipy_bdf_fork/steps.py`, `_step_impl` line by line) 1.8 s. The problem's",
     "  nonlinear parameters are compiled into the loop (`ccdmpc/model/compiled_parameters.py`:",
     "  one generated C-callable function per model, called through its address), so a",
     "  right-hand side leaves compiled code only at a new input's first factorization; the",

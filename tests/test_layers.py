@@ -4,7 +4,7 @@ knows no particular problem.
 Layers, from the ground up (a module may import its own package and lower layers only;
 packages on one floor do not import each other)::
 
-    graph, objectives, design, problem   (ccdmpc/problem.py: the problem contract)
+    graph, objectives, design, problem, dependencies
     model
     linearization
     mpc
@@ -13,7 +13,9 @@ packages on one floor do not import each other)::
     results
     cli
 
-Imports are read with :mod:`ast`, lazy ones (inside functions) included.
+``problem`` is ccdmpc/problem.py, the problem contract; ``dependencies`` is
+ccdmpc/dependencies.py, the tested versions of scipy and cvxpy and the checks of their
+private parts. Imports are read with :mod:`ast`, lazy ones (inside functions) included.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "ccdmpc"
 
 LAYERS = (
-    ("graph", "objectives", "design", "problem"),
+    ("graph", "objectives", "design", "problem", "dependencies"),
     ("model",),
     ("linearization",),
     ("mpc",),

@@ -11,8 +11,8 @@ states, ``settings`` the :class:`ccdmpc.model.plant.PlantSettings`), with
 
 An exception from ``rhs`` (e.g. an algebraic solve that fails) may escape ``run``: the
 plant reports it as a failed hold. Built in: ``"bdf"``, scipy's BDF with its
-steps compiled (:class:`ccdmpc.model.bdf.BDFIntegrator`: scipy's solver object for the
-start, :func:`ccdmpc.model.bdf_steps.run_steps` for the steps; the default).
+steps compiled (:class:`ccdmpc.model.bdf.BDFIntegrator`: scipy's start of a hold and
+its steps in ccdmpc's fork, :mod:`ccdmpc.model.scipy_bdf_fork`; the default).
 
 Adding an integrator: write its class in its own module and add one line to
 :data:`INTEGRATORS` (or call :func:`register_integrator` from outside the package).

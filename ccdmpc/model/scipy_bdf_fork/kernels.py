@@ -1,6 +1,40 @@
-"""The numba kernels of scipy's BDF step (scipy 1.17's ``_step_impl``,
-``solve_bdf_system``, ``change_D`` and ``BdfDenseOutput``), used by the compiled step loop
-(:mod:`ccdmpc.model.bdf_steps`).
+# A fork of code of SciPy 1.17 (scipy/integrate/_ivp/bdf.py: the arithmetic of its step).
+# SciPy's licence:
+#
+# Copyright (c) 2001-2002 Enthought, Inc. 2003, SciPy Developers.
+# All rights reserved.
+#
+# Redistribution and use in source and binary forms, with or without
+# modification, are permitted provided that the following conditions
+# are met:
+#
+# 1. Redistributions of source code must retain the above copyright
+#    notice, this list of conditions and the following disclaimer.
+#
+# 2. Redistributions in binary form must reproduce the above
+#    copyright notice, this list of conditions and the following
+#    disclaimer in the documentation and/or other materials provided
+#    with the distribution.
+#
+# 3. Neither the name of the copyright holder nor the names of its
+#    contributors may be used to endorse or promote products derived
+#    from this software without specific prior written permission.
+#
+# THIS SOFTWARE IS PROVIDED BY THE COPYRIGHT HOLDERS AND CONTRIBUTORS
+# "AS IS" AND ANY EXPRESS OR IMPLIED WARRANTIES, INCLUDING, BUT NOT
+# LIMITED TO, THE IMPLIED WARRANTIES OF MERCHANTABILITY AND FITNESS FOR
+# A PARTICULAR PURPOSE ARE DISCLAIMED. IN NO EVENT SHALL THE COPYRIGHT
+# OWNER OR CONTRIBUTORS BE LIABLE FOR ANY DIRECT, INDIRECT, INCIDENTAL,
+# SPECIAL, EXEMPLARY, OR CONSEQUENTIAL DAMAGES (INCLUDING, BUT NOT
+# LIMITED TO, PROCUREMENT OF SUBSTITUTE GOODS OR SERVICES; LOSS OF USE,
+# DATA, OR PROFITS; OR BUSINESS INTERRUPTION) HOWEVER CAUSED AND ON ANY
+# THEORY OF LIABILITY, WHETHER IN CONTRACT, STRICT LIABILITY, OR TORT
+# (INCLUDING NEGLIGENCE OR OTHERWISE) ARISING IN ANY WAY OUT OF THE USE
+# OF THIS SOFTWARE, EVEN IF ADVISED OF THE POSSIBILITY OF SUCH DAMAGE.
+
+"""The numba kernels of scipy's BDF step: scipy 1.17's ``_step_impl``,
+``solve_bdf_system``, ``compute_R``, ``change_D`` and ``BdfDenseOutput`` arithmetic, used by
+:func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold`.
 
 Each kernel is one piece of scipy's array arithmetic, written as loops; ``I - c J`` is
 factorized by :mod:`ccdmpc.model.sparse_lu` (``getrf``'s pivoting, structural zeros
