@@ -16,7 +16,11 @@ depends on parameter values only: the problem is compiled once
 4. reads the variables it was asked for out of the solution vector.
 
 The problem stays what cvxpy declared: its data are cvxpy's own (tested against
-``problem.get_problem_data`` on every parameter value set).
+``problem.get_problem_data`` on every parameter value set). Reading them goes past cvxpy's
+public API (``ParamConeProg``, ``ReducedMat``, ``CONSTANT_ID``, ``dims_to_solver_cones``):
+:func:`ccdmpc.dependencies.check_cvxpy_lean` checks those parts at import, and with a cvxpy
+whose parts differ the import fails with one line naming the installed version and the
+tested range.
 """
 
 from __future__ import annotations
@@ -28,8 +32,15 @@ import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-from cvxpy.lin_ops.lin_op import CONSTANT_ID
-from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+from ccdmpc.dependencies import check_cvxpy_lean
+
+check_cvxpy_lean()  # before cvxpy's private names below: one line if they are not as tested
+
+from cvxpy.lin_ops.lin_op import CONSTANT_ID  # noqa: E402
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (  # noqa: E402
+    dims_to_solver_cones,
+)
 
 #: Clarabel statuses that carry a usable solution, and their cvxpy names.
 STATUSES = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
