@@ -3,8 +3,9 @@
 A problem package exports ``PROBLEM = Problem(...)``: how to declare its system, its control
 specification, the options of its controller design variables, the states its run figures
 show and, optionally, the published figures its tables and validation page compare against
-(:class:`Reference`) and what its vehicle can reach (:class:`VehicleLimits`: drive cycles
-loaded for the problem are checked against it). :func:`get_problem` finds it by name
+(:class:`Reference`), what its vehicle can reach (:class:`VehicleLimits`: drive cycles
+loaded for the problem are checked against it) and a module declaring objectives of its own
+(``objectives_module``). :func:`get_problem` finds it by name
 (``"toys.battery_bus"``: a module of the bundled problems, :data:`PACKAGE`), by dotted
 module name (a package of your own) or by folder path (a folder of ``problems/``, or any
 folder with an ``__init__.py``). Every failure is one :class:`ProblemError` line.
@@ -141,6 +142,11 @@ class Problem:
     vehicle_limits : VehicleLimits, optional
         Top speed and acceleration of the problem's vehicle; drive cycles loaded for the
         problem are checked against them (None: cycles are not checked).
+    objectives_module : str, optional
+        Dotted name of a module declaring objectives of the problem's own (its
+        ``OBJECTIVES``, a sequence of ``ccdmpc.objectives.Objective``): every manifest of the
+        problem computes them after the paper's four (None: only those four). A bundled
+        problem's module is under ``ccdmpc_problems``.
     origin : str, optional
         The file the problem was loaded from (set by :func:`get_problem`; the model version
         hashes the files beside it).
@@ -154,6 +160,7 @@ class Problem:
     figure_states: tuple[str, ...] | None = None
     reference: Reference | None = None
     vehicle_limits: VehicleLimits | None = None
+    objectives_module: str | None = None
     origin: str | None = None
 
     def __post_init__(self) -> None:
@@ -179,6 +186,10 @@ class Problem:
                                                               VehicleLimits):
             raise ProblemError(f"problem {self.name!r}: vehicle_limits must be a "
                                "ccdmpc.problem.VehicleLimits")
+        if self.objectives_module is not None and not (
+                isinstance(self.objectives_module, str) and self.objectives_module.strip()):
+            raise ProblemError(f"problem {self.name!r}: objectives_module must be a dotted "
+                               f"module name or None, got {self.objectives_module!r}")
 
 
 def problems_package() -> ModuleType:

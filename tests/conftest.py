@@ -45,3 +45,37 @@ def hev_start(seed=None):
                     model.input_lower, model.input_upper)
     xs = model.sink_values(0.0)
     return model, u, xs, model.consistent(model.initial_state, u, xs)
+
+
+#: An objective module of a user's: the input effort ``1e-3 * sum_holds dt_k ||u_k||^2``.
+EFFORT_MODULE = '''"""A user's objectives, outside ccdmpc."""
+from ccdmpc.objectives import Objective
+
+EFFORT_SCALE = 1e-3
+
+
+def input_effort(run):
+    dt = run.times_s[1:] - run.times_s[:-1]
+    return EFFORT_SCALE * float((dt[:, None] * run.inputs ** 2).sum())
+
+
+OBJECTIVES = [Objective("J_effort", "Input effort", "1", input_effort, default_weight=0.25)]
+'''
+
+
+@pytest.fixture
+def objective_module(tmp_path, monkeypatch):
+    """``objective_module(source=EFFORT_MODULE) -> name``: a module of that source in a
+    folder of its own on ``sys.path`` (a new name each call: imports are cached)."""
+    folder = tmp_path / "user_modules"
+    folder.mkdir()
+    monkeypatch.syspath_prepend(str(folder))
+    count = []
+
+    def make(source: str = EFFORT_MODULE) -> str:
+        count.append(1)
+        name = f"user_objectives_{folder.parent.name.replace('-', '_')}_{len(count)}"
+        (folder / f"{name}.py").write_text(source)
+        return name
+
+    return make

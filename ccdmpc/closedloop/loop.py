@@ -283,7 +283,7 @@ class _Run:
             acc, model.design, spec.size_weights, np.array(self.times), np.array(self.states),
             np.array(self.applied).reshape(len(self.applied), model.n_inputs),
             model.state_names, model.input_names), objective_settings.weights,
-            failed=self.status != "ok")
+            failed=self.status != "ok", objectives=objective_settings.objectives())
         metrics["mean_abs_speed_error_mph"] = acc.mean_abs_error / self.scale * MPS_TO_MPH
         metrics["max_violation"] = {(b.name or b.state): float(v)
                                     for b, v in zip(spec.bounds, acc.max_violation,

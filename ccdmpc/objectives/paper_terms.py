@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ccdmpc.objectives.registry import Objective
+from ccdmpc.objectives.objective import Objective
 
 ST_SCALE, SC_SCALE, EN_SCALE, SIZE_SCALE = 1e-7, 1e-10, 1e-7, 1e-1
 
@@ -39,3 +39,6 @@ ENERGY = Objective(
 SIZE = Objective(
     "J_size", "Heat exchanger size", "1",
     lambda run: size_objective(run.design, run.size_weights), design_only=True)
+#: The paper's four objectives, in the order of Eq. (4): every run's objectives begin with
+#: them (a manifest or problem may declare more, :mod:`ccdmpc.objectives.registry`).
+PAPER_OBJECTIVES = (TRACKING, CONSTRAINTS, ENERGY, SIZE)

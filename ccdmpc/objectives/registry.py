@@ -1,151 +1,127 @@
-"""The objective registry: every weighted term ``J_i`` of Eq. (4), declared once.
+"""The objectives a run computes, by name, and what derives from them.
 
-An :class:`Objective` says what a term is called, what it measures, how it is computed from
-a finished run (:class:`RunData`) and its default outer weight ``w_i``. Everything else
-derives from the registry, in registration order: ``J_tot = sum_i w_i J_i^m``
-(:func:`total_objective`), the weights of :class:`~ccdmpc.objectives.settings.ObjectiveSettings`
-(TOML key ``w_<short name>``), the store's objective columns, the summaries, the tables and
-the objectives a study may minimize (:func:`metric_names`).
+A run's objectives are the paper's four (:data:`~ccdmpc.objectives.paper_terms.PAPER_OBJECTIVES`)
+followed by those of its *objective modules*, in order (:func:`objective_set`). An objective
+module is any importable Python module - of the user's, of a problem package, nothing under
+``ccdmpc/`` - with a module-level ``OBJECTIVES``, a sequence of
+:class:`~ccdmpc.objectives.objective.Objective` (:func:`load_objectives`). A manifest names
+one with ``[objectives] module = "my_pkg.my_objectives"``; a problem with
+``Problem(objectives_module=...)`` (:class:`ccdmpc.objectives.settings.ObjectiveSettings`
+carries the names, so worker processes import the same modules).
 
-The paper's four terms are registered by :mod:`ccdmpc.objectives` (its ``__init__``); an
-objective of one's own is a module with an :class:`Objective` and one :func:`register` line.
+Everything else derives from that set, in its order: ``J_tot = sum_i w_i J_i^m``
+(:func:`total_objective`), the weights of ``ObjectiveSettings`` (TOML key ``w_<short
+name>``), the store's objective columns, the run summary and the metrics a study may
+minimize (:func:`minimizable_metrics`). Without a module the set is the paper's four, and
+every function here defaults to it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+import importlib
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
 
-import numpy as np
+from ccdmpc.objectives.objective import MINIMIZED_TOTAL, TOTALS, Objective, RunData
+from ccdmpc.objectives.paper_terms import PAPER_OBJECTIVES
 
-if TYPE_CHECKING:
-    from ccdmpc.objectives.accumulator import ObjectiveAccumulator
-
-#: The totals of Eq. (4) by name, with their exponent ``m``: ``m = 1`` is what the paper's
-#: tables report, ``m = 4`` what its GA minimizes (compromise programming).
-TOTALS: Mapping[str, int] = {"J_tot_m1": 1, "J_tot_m4": 4}
-#: The total a study over several objectives minimizes (and ranks its designs by).
-MINIMIZED_TOTAL = "J_tot_m4"
 #: Run metrics that are no objective but that a study may minimize too.
 OTHER_MINIMIZABLE = ("mean_abs_speed_error_mph",)
+#: The name an objective module declares its objectives under.
+DECLARATION = "OBJECTIVES"
+
+__all__ = ["DECLARATION", "MINIMIZED_TOTAL", "OTHER_MINIMIZABLE", "TOTALS", "Objective",
+           "ObjectiveError", "RunData", "load_objectives", "metric_names",
+           "minimizable_metrics", "minimized_objective", "objective", "objective_metrics",
+           "objective_names", "objective_set", "total_objective"]
 
 
-@dataclass(frozen=True)
-class RunData:
-    """What an objective may be computed from, once a closed loop has run.
-
-    Attributes
-    ----------
-    accumulator : ObjectiveAccumulator
-        Streaming sums over the objective samples (``dt_e``) of the run.
-    design : mapping
-        Plant design values by name.
-    size_weights : mapping
-        The problem's ``w_c`` of Eq. (8) by design-variable name.
-    times_s : ndarray, shape (n,)
-        Hold boundaries, s.
-    states : ndarray, shape (n, n_states)
-        States at the hold boundaries.
-    inputs : ndarray, shape (n - 1, n_inputs)
-        Input applied over each hold.
-    state_names, input_names : tuple of str
-    """
-
-    accumulator: ObjectiveAccumulator
-    design: Mapping[str, float]
-    size_weights: Mapping[str, float]
-    times_s: np.ndarray
-    states: np.ndarray
-    inputs: np.ndarray
-    state_names: tuple[str, ...]
-    input_names: tuple[str, ...]
+class ObjectiveError(ValueError):
+    """An objective module cannot be used, or an objective is unknown (one line)."""
 
 
-@dataclass(frozen=True)
-class Objective:
-    """One weighted term of Eq. (4).
-
-    Attributes
-    ----------
-    name : str
-        Metric name, ``J_<short>`` (e.g. ``J_st``); its weight's TOML key is ``w_<short>``.
-    title : str
-        What it measures, as a table heading (Table 5 of the paper).
-    unit : str
-        Unit of the value (``"1"``: dimensionless, scaled as in Eqs. 5-8).
-    compute : callable
-        ``compute(run: RunData) -> float``.
-    default_weight : float
-        ``w_i`` when a manifest does not set it (the paper: 0.5 each).
-    design_only : bool
-        True if the value depends on the design alone (it is kept when the run fails;
-        every other objective of a failed run is NaN).
-    """
-
-    name: str
-    title: str
-    unit: str
-    compute: Callable[[RunData], float]
-    default_weight: float = 0.5
-    design_only: bool = False
-
-    def __post_init__(self) -> None:
-        if not self.name.startswith("J_") or len(self.name) < 3 or self.name in TOTALS:
-            raise ValueError(f"objective name {self.name!r}: expected J_<short name>, not "
-                             f"one of {list(TOTALS)}")
-        if not self.default_weight >= 0:
-            raise ValueError(f"{self.name}: default_weight must be >= 0")
-
-    @property
-    def weight_key(self) -> str:
-        """The TOML key of its outer weight in ``[objectives]`` (``J_st`` -> ``w_st``)."""
-        return "w_" + self.name[2:]
-
-
-_REGISTRY: dict[str, Objective] = {}
-
-
-def register(objective: Objective) -> Objective:
-    """Add ``objective`` to the registry (after those registered before); returns it."""
-    if objective.name in _REGISTRY:
-        raise ValueError(f"objective {objective.name!r} is already registered")
-    _REGISTRY[objective.name] = objective
-    return objective
-
-
-def unregister(name: str) -> None:
-    """Remove objective ``name`` (for tests that register a toy objective)."""
-    if _REGISTRY.pop(name, None) is None:
-        raise ValueError(f"objective {name!r} is not registered")
-
-
-def objectives() -> tuple[Objective, ...]:
-    """The registered objectives, in registration order."""
-    return tuple(_REGISTRY.values())
-
-
-def objective_names() -> tuple[str, ...]:
-    """Names of the registered objectives (the ``J_i`` of Eq. 4), in order."""
-    return tuple(_REGISTRY)
-
-
-def metric_names() -> tuple[str, ...]:
-    """Every objective metric of a run: the ``J_i``, then the totals of :data:`TOTALS`."""
-    return (*_REGISTRY, *TOTALS)
-
-
-def minimizable_metrics() -> tuple[str, ...]:
-    """What a study may minimize: :func:`metric_names` and :data:`OTHER_MINIMIZABLE`."""
-    return (*metric_names(), *OTHER_MINIMIZABLE)
-
-
-def objective(name: str) -> Objective:
-    """The registered objective ``name`` (``KeyError`` with the known names if absent)."""
+def _import(module: str):
+    """Import objective module ``module`` (any failure: one :class:`ObjectiveError` line)."""
+    if not isinstance(module, str) or not module.strip():
+        raise ObjectiveError(f"objectives module {module!r}: expected a dotted module name")
     try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise KeyError(f"unknown objective {name!r}; registered: {list(_REGISTRY)}") from None
+        return importlib.import_module(module)
+    except Exception as exc:  # a missing module, or an error inside it
+        detail = str(exc).splitlines()[0] if str(exc) else ""
+        raise ObjectiveError(f"objectives module {module!r} cannot be imported "
+                             f"({type(exc).__name__}: {detail}); it must be importable, "
+                             "e.g. on PYTHONPATH") from None
+
+
+def load_objectives(module: str) -> tuple[Objective, ...]:
+    """The objectives module ``module`` declares (its ``OBJECTIVES``).
+
+    Raises
+    ------
+    ObjectiveError
+        The module cannot be imported, declares no ``OBJECTIVES``, or one of them is no
+        :class:`Objective`.
+    """
+    declared = getattr(_import(module), DECLARATION, None)
+    if declared is None:
+        raise ObjectiveError(f"objectives module {module!r} declares no {DECLARATION} (a "
+                             "sequence of ccdmpc.objectives.Objective)")
+    if isinstance(declared, Objective) or not isinstance(declared, Sequence):
+        raise ObjectiveError(f"objectives module {module!r}: {DECLARATION} must be a list "
+                             f"or tuple of ccdmpc.objectives.Objective, got "
+                             f"{type(declared).__name__}")
+    if not declared:
+        raise ObjectiveError(f"objectives module {module!r}: {DECLARATION} is empty")
+    for k, item in enumerate(declared):
+        if not isinstance(item, Objective):
+            raise ObjectiveError(f"objectives module {module!r}: {DECLARATION}[{k}] is a "
+                                 f"{type(item).__name__}, not a ccdmpc.objectives.Objective")
+    return tuple(declared)
+
+
+@lru_cache(maxsize=64)
+def objective_set(modules: tuple[str, ...] = ()) -> tuple[Objective, ...]:
+    """The paper's objectives, then those of each of ``modules`` (in order).
+
+    Raises
+    ------
+    ObjectiveError
+        A module cannot be used (:func:`load_objectives`), or two objectives share a name
+        (letter case aside: the store's columns ignore it).
+    """
+    found: list[Objective] = list(PAPER_OBJECTIVES)
+    origin = {o.name.lower(): "ccdmpc (the paper's objectives)" for o in found}
+    for module in modules:
+        for o in load_objectives(module):
+            if o.name.lower() in origin:
+                raise ObjectiveError(f"objective {o.name!r} of module {module!r} is already "
+                                     f"declared by {origin[o.name.lower()]}")
+            origin[o.name.lower()] = f"module {module!r}"
+            found.append(o)
+    return tuple(found)
+
+
+def objective_names(modules: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Names of the objectives (the ``J_i`` of Eq. 4), in order."""
+    return tuple(o.name for o in objective_set(modules))
+
+
+def metric_names(modules: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Every objective metric of a run: the ``J_i``, then the totals of :data:`TOTALS`."""
+    return (*objective_names(modules), *TOTALS)
+
+
+def minimizable_metrics(modules: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """What a study may minimize: :func:`metric_names` and :data:`OTHER_MINIMIZABLE`."""
+    return (*metric_names(modules), *OTHER_MINIMIZABLE)
+
+
+def objective(name: str, modules: tuple[str, ...] = ()) -> Objective:
+    """The objective ``name`` (:class:`ObjectiveError` naming the known ones if absent)."""
+    for o in objective_set(modules):
+        if o.name == name:
+            return o
+    raise ObjectiveError(f"unknown objective {name!r}; known: {list(objective_names(modules))}")
 
 
 def minimized_objective(study_objectives) -> str:
@@ -157,25 +133,25 @@ def minimized_objective(study_objectives) -> str:
 
 def total_objective(values: Mapping[str, float], weights: Mapping[str, float],
                     exponent: int) -> float:
-    """``J_tot = sum_i w_i J_i^m`` over the registered objectives (Eq. 4)."""
+    """``J_tot = sum_i w_i J_i^m`` over the objectives of ``weights``, in its order (Eq. 4)."""
     total = 0.0
-    for name in _REGISTRY:
+    for name in weights:
         total += weights[name] * values[name] ** exponent
     return total
 
 
-def objective_metrics(run: RunData, weights: Mapping[str, float],
-                      failed: bool = False) -> dict[str, float]:
-    """Every objective of a run and its totals (:func:`metric_names` order).
+def objective_metrics(run: RunData, weights: Mapping[str, float], failed: bool = False,
+                      objectives: Sequence[Objective] = PAPER_OBJECTIVES) -> dict[str, float]:
+    """Every one of ``objectives`` of a run and their totals (:func:`metric_names` order).
 
     For a ``failed`` run every objective but the design-only ones is NaN, and so are the
     totals.
     """
-    out = {o.name: float(o.compute(run)) for o in _REGISTRY.values()}
+    out = {o.name: float(o.compute(run)) for o in objectives}
     for name, m in TOTALS.items():
         out[name] = total_objective(out, weights, m)
     if failed:
-        for o in _REGISTRY.values():
+        for o in objectives:
             if not o.design_only:
                 out[o.name] = float("nan")
         for name in TOTALS:

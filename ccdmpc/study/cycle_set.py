@@ -32,7 +32,7 @@ from pathlib import Path
 
 from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.closedloop.record import ClosedLoopResult, jsonable
-from ccdmpc.objectives import TOTALS, ObjectiveSettings, objectives, total_objective
+from ccdmpc.objectives import TOTALS, ObjectiveSettings, total_objective
 
 #: Per-cycle figures the aggregate carries as weighted means (besides the objectives).
 WEIGHTED_MEANS = ("mean_abs_speed_error_mph",)
@@ -108,13 +108,13 @@ def aggregate_metrics(per_cycle: Mapping[str, Mapping], weights: Mapping[str, fl
     weights : mapping
         ``{cycle name: w_c}``.
     objective_settings : ObjectiveSettings
-        The outer weights ``w_i`` of the totals.
+        The objectives and the outer weights ``w_i`` of the totals.
     failed : bool
         The design failed on a cycle: the run-dependent objectives, the totals and the
         weighted means are NaN.
     """
     out: dict = {}
-    for o in objectives():
+    for o in objective_settings.objectives():
         values = {c: m[o.name] for c, m in per_cycle.items() if o.name in m}
         if o.design_only:
             out[o.name] = float(next(iter(values.values()))) if values else math.nan

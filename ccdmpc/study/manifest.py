@@ -12,7 +12,8 @@ A simulation manifest::
     [design]                 # plant design variables by name (others: nominal)
     [controller]             # MPCSettings fields: dt_s, epsilon, tracking_weight, ...
     [plant]                  # PlantSettings fields: rtol, atol, max_step_s
-    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>
+    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>,
+                             # module = "my_pkg.my_objectives" (objectives of one's own)
     [limits]                 # ClosedLoopSettings fields except until_s
 """
 
@@ -29,7 +30,7 @@ from ccdmpc.closedloop.cycle import CycleError, DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
 from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
-from ccdmpc.objectives.settings import ObjectiveSettings
+from ccdmpc.objectives.settings import MODULE_KEY, ObjectiveSettings
 from ccdmpc.problem import VehicleLimits, get_problem
 from ccdmpc.study.cycle_set import CycleSet, WeightedCycle
 
@@ -82,16 +83,29 @@ def settings_from_table(cls, table: dict, where: str, exclude: tuple[str, ...] =
         raise ManifestError(f"{where}: {exc}") from None
 
 
-def objective_settings_from_table(table: dict, where: str) -> ObjectiveSettings:
-    """:class:`ObjectiveSettings` from an ``[objectives]`` table (numbers only): the two
-    sample intervals and a ``w_<short name>`` weight per registered objective."""
-    keys = ObjectiveSettings.table_keys()
+def objective_settings_from_table(table: dict, where: str,
+                                  problem_module: str | None = None) -> ObjectiveSettings:
+    """:class:`ObjectiveSettings` from an ``[objectives]`` table: the two sample intervals,
+    ``module`` (the dotted name of an objective module, a string) and a ``w_<short name>``
+    weight (a number) per objective - the paper's, then those of ``problem_module`` (the
+    problem's ``objectives_module``) and of ``module``."""
+    modules = (problem_module,) if problem_module else ()
+    if MODULE_KEY in table:
+        modules = (*modules, typed(where, MODULE_KEY, table[MODULE_KEY], str))
+    try:
+        keys = ObjectiveSettings.table_keys(modules)
+    except ValueError as exc:  # a module that cannot be used
+        raise ManifestError(f"{where}: {exc}") from None
     for key in table:
         if key not in keys:
-            raise ManifestError(f"{where}: unknown key {key!r}; expected one of {sorted(keys)}")
+            hint = (f" (the weight of an objective module's objective? name the module: "
+                    f"{MODULE_KEY} = \"my_pkg.my_objectives\")"
+                    if key.startswith("w_") and MODULE_KEY not in table else "")
+            raise ManifestError(f"{where}: unknown key {key!r}; expected one of "
+                                f"{sorted(keys)}{hint}")
+    values = {k: typed(where, k, v, float) for k, v in table.items() if k != MODULE_KEY}
     try:
-        return ObjectiveSettings.from_table({k: typed(where, k, v, float)
-                                             for k, v in table.items()})
+        return ObjectiveSettings.from_table(values, modules)
     except (ValueError, TypeError) as exc:
         raise ManifestError(f"{where}: {exc}") from None
 
@@ -262,8 +276,9 @@ def load_simulation_manifest(path: str | Path, cycle_override: str | None = None
         controller=settings_from_table(MPCSettings, data.get("controller", {}),
                                        f"{path}: [controller]"),
         plant=settings_from_table(PlantSettings, data.get("plant", {}), f"{path}: [plant]"),
-        objectives=objective_settings_from_table(data.get("objectives", {}),
-                                                 f"{path}: [objectives]"),
+        objectives=objective_settings_from_table(
+            data.get("objectives", {}), f"{path}: [objectives]",
+            get_problem(run["problem"]).objectives_module),
         limits=limits, cycle_set=run["cycle_set"],
     )
     check_vehicle_limits(get_problem(run["problem"]).vehicle_limits, run["problem"],

@@ -115,7 +115,7 @@ class PopulationEvaluator:
                 key=key, problem=self.manifest.problem, model_version=self.model_version,
                 code_version=self.code_version, settings_hash=self.settings_hash,
                 design=design, payload=payload, study=self.manifest.name,
-                session=self.session)
+                session=self.session, objectives=self.manifest.objectives.objective_names())
             stored[key] = self.store.evaluations([key])[key]
             self.n_simulated += 1
             self.n_failed += payload["status"] != "ok"

@@ -18,7 +18,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from ccdmpc.objectives import objectives
+from ccdmpc.objectives import objective_set
 from ccdmpc.study.best_design import best_design
 from ccdmpc.study.store import Store
 from ccdmpc.study.store_queries import StoreQueries
@@ -73,8 +73,9 @@ class StoredStudy:
                 table = tomllib.loads(self.record["manifest_text"]).get("objectives", {})
             except tomllib.TOMLDecodeError:
                 table = {}
+        # the paper's objectives: reports import no objective module
         self.weights = {o.name: float(table.get(o.weight_key, o.default_weight))
-                        for o in objectives()}
+                        for o in objective_set()}
 
     @property
     def exists(self) -> bool:

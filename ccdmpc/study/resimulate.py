@@ -135,7 +135,7 @@ def run(plan: Resimulation, out, log=print) -> list[Path]:
         f"{plan.study!r}: {m.cycle.name}, {t_end:g} s of simulated time")
     result = evaluate_design(m.problem, row["design"]["plant"], m.cycle, controller, m.plant,
                              m.objectives, m.limits)
-    log(summary_table(result))
+    log(summary_table(result, m.objectives.metric_names()))
     folder = result.save(Path(out) / f"resimulated_{plan.index}")
     written = [folder / "metrics.json", folder / "trajectories.csv", folder / "inputs.csv"]
     changed = _differences(row["metrics"], result.metrics,

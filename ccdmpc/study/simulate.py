@@ -7,6 +7,7 @@ A manifest with a cycle set runs one closed loop per cycle; each cycle's outputs
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from tqdm import tqdm
@@ -24,11 +25,14 @@ RUN_SUMMARY_KEYS = ("mean_abs_speed_error_mph", "mpc_calls", "mpc_failures", "mp
                     "wall_s", "linearize_s", "mpc_wall_s", "plant_s")
 
 
-def summary_table(result: ClosedLoopResult | CycleSetResult) -> str:
+def summary_table(result: ClosedLoopResult | CycleSetResult,
+                  names: Sequence[str] | None = None) -> str:
     """A plain-text summary of a run's metrics (of a cycle set: the aggregate, then one
-    line per cycle)."""
+    line per cycle); ``names`` are its objective metrics (default: the paper's objectives
+    and the totals, :func:`metric_names`)."""
+    names = tuple(names) if names is not None else metric_names()
     lines = [f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")]
-    for key in (*metric_names(), *RUN_SUMMARY_KEYS):
+    for key in (*names, *RUN_SUMMARY_KEYS):
         value = result.metrics.get(key)
         if value is None:
             continue
@@ -38,7 +42,7 @@ def summary_table(result: ClosedLoopResult | CycleSetResult) -> str:
         lines.append(f"  max_violation {name:<40} {value:.4g}")
     weights = result.metrics.get("cycle_weights", {})
     for name, metrics in result.metrics.get("per_cycle", {}).items():
-        figures = ", ".join(f"{k} {metrics[k]:.4g}" for k in (*metric_names(),
+        figures = ", ".join(f"{k} {metrics[k]:.4g}" for k in (*names,
                                                                "mean_abs_speed_error_mph")
                             if isinstance(metrics.get(k), float))
         lines.append(f"  cycle {name} (weight {weights.get(name, float('nan')):g}): "
@@ -75,7 +79,7 @@ def simulate_manifest(manifest_path, out: Path | None = None, cycle: str | None 
     result = run_closed_loop(model, spec, manifest.cycle, manifest.controller, manifest.plant,
                              manifest.objectives, manifest.limits, progress=advance)
     bar.close()
-    print(summary_table(result))
+    print(summary_table(result, manifest.objectives.metric_names()))
     if out is not None:
         result.save(out)
         _figure(result, manifest, Path(out), manifest.cycle.name)
@@ -109,7 +113,7 @@ def _simulate_cycle_set(manifest: SimulationManifest, out: Path | None,
             bar.close()
 
     result = run_cycle_set(manifest.cycle_set, run_one, manifest.objectives)
-    print(summary_table(result))
+    print(summary_table(result, manifest.objectives.metric_names()))
     if out is not None:
         result.save(out)
         for name, run in result.runs.items():

@@ -20,11 +20,12 @@ import json
 import os
 import socket
 import sqlite3
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
 from ccdmpc.objectives import metric_names
+from ccdmpc.objectives.objective import NAME
 from ccdmpc.study.store_queries import StoreQueries
 from ccdmpc.study.store_schema import (
     BUSY_TIMEOUT_MS,
@@ -82,7 +83,7 @@ class Store(StoreQueries):
             db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
             store._check_schema(create=True)
             db.executescript("BEGIN IMMEDIATE;" + PROGRESS_SCHEMA + RERUNS_SCHEMA + "COMMIT;")
-            store._add_objective_columns()
+            store.add_objective_columns(metric_names())
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = FULL")
             db.execute("PRAGMA foreign_keys = ON")
@@ -133,15 +134,20 @@ class Store(StoreQueries):
             raise StoreError(f"{self.path}: store schema version {found}, this ccdmpc uses "
                              f"{SCHEMA_VERSION}; stores are never mixed: use another --store")
 
-    def _add_objective_columns(self) -> None:
-        """Give ``evaluations`` a column for every objective metric it lacks."""
-        have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
-        missing = [name for name in metric_names() if name not in have]
+    def add_objective_columns(self, names: Sequence[str]) -> None:
+        """Give ``evaluations`` a REAL column for each objective metric of ``names`` it
+        lacks (a declared objective's, or one added to ccdmpc since the store was made)."""
+        bad = [n for n in names if not NAME.fullmatch(n)]
+        if bad:
+            raise StoreError(f"{self.path}: {bad[0]!r} is no objective name (J_<short name>)")
+        have = {r[1].lower() for r in self.db.execute("PRAGMA table_info(evaluations)")}
+        missing = [name for name in names if name.lower() not in have]
         if missing:
             with self.transaction():
-                have = {r[1] for r in self.db.execute("PRAGMA table_info(evaluations)")}
+                have = {r[1].lower() for r in self.db.execute(
+                    "PRAGMA table_info(evaluations)")}
                 for name in missing:
-                    if name not in have:  # another process may have added it meanwhile
+                    if name.lower() not in have:  # another process may have added it
                         self.db.execute(f"ALTER TABLE evaluations ADD COLUMN {name} REAL")
 
     def close(self) -> None:
@@ -239,15 +245,21 @@ class Store(StoreQueries):
 
     def add_evaluation(self, *, key: str, problem: str, model_version: str, code_version: str,
                        settings_hash: str, design: Mapping, payload: Mapping, study: str,
-                       session: int) -> bool:
+                       session: int, objectives: Sequence[str] = ()) -> bool:
         """Commit one evaluation and count it for ``session`` (one transaction).
 
-        Returns False if the key was already stored (another run stored it meanwhile).
+        ``objectives`` are the run's objective names; a declared one (not of
+        :func:`ccdmpc.objectives.metric_names`) gets its column too. Returns False if the
+        key was already stored (another run stored it meanwhile).
         """
         metrics = payload.get("metrics") or {}
         timings = {k: v for k, v in metrics.items()
                    if k.endswith("_s") and k != "simulated_s" and isinstance(v, (int, float))}
         columns = metric_names()
+        declared = tuple(n for n in objectives if n not in columns)
+        if declared:
+            self.add_objective_columns(declared)
+            columns = (*columns, *declared)
         with self.transaction():
             cur = self.db.execute(
                 "INSERT INTO evaluations (key, problem, model_version, code_version, "

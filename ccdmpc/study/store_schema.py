@@ -17,8 +17,9 @@ Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
     controller values), status, failure reason,
     a REAL column per objective metric (:func:`ccdmpc.objectives.metric_names`: J_st, J_sc,
     J_en, J_size, J_tot_m1, J_tot_m4; a store opened for writing gets a column for an
-    objective registered since), every metric as JSON (an evaluation over several cycles
-    adds ``cycle_weights`` and ``per_cycle``, each cycle's complete figures:
+    objective added since, and the first evaluation of an objective module's objective
+    adds its column), every metric as JSON (an evaluation over several cycles adds
+    ``cycle_weights`` and ``per_cycle``, each cycle's complete figures:
     :mod:`ccdmpc.study.cycle_set`), timings JSON,
     wall time, worker, and which study/session simulated it first.
 ``study_members``

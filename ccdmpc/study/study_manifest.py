@@ -10,7 +10,8 @@
                              # until_s
     [controller]             # MPCSettings fields except the design variables
     [plant]                  # PlantSettings fields
-    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>
+    [objectives]             # sample_interval_s, energy_sample_interval_s, w_<objective>,
+                             # module = "my_pkg.my_objectives" (objectives of one's own)
 
     [algorithm]
     name = "ga"              # "ga" | "nsga2"
@@ -189,8 +190,11 @@ def _strings(where: str, key: str, value) -> tuple[str, ...]:
     return tuple(value)
 
 
-def parse_algorithm(table: dict, path: Path) -> AlgorithmSettings:
-    """Validate ``[algorithm]``."""
+def parse_algorithm(table: dict, path: Path,
+                    minimizable: tuple[str, ...] | None = None) -> AlgorithmSettings:
+    """Validate ``[algorithm]``; its objectives must be among ``minimizable`` (default: the
+    paper's objectives, the totals and the mean error, :func:`minimizable_metrics`)."""
+    minimizable = minimizable if minimizable is not None else minimizable_metrics()
     where = f"{path}: [algorithm]"
     _keys(table, where, ("name", "pop_size", "n_gen", "seed", "objectives"),
           ("name", "pop_size", "n_gen", "seed"))
@@ -207,11 +211,13 @@ def parse_algorithm(table: dict, path: Path) -> AlgorithmSettings:
         objectives = ("J_tot_m4",)
     else:
         raise ManifestError(f"{where} missing key 'objectives' (nsga2 needs a list of two or "
-                            f"more of {list(minimizable_metrics())})")
+                            f"more of {list(minimizable)})")
     for objective in objectives:
-        if objective not in minimizable_metrics():
+        if objective not in minimizable:
+            hint = (" (an objective module's? name the module in [objectives]: module = "
+                    "\"my_pkg.my_objectives\")" if objective.startswith("J_") else "")
             raise ManifestError(f"{where} objectives: unknown objective {objective!r}; "
-                                f"expected names among {list(minimizable_metrics())}")
+                                f"expected names among {list(minimizable)}{hint}")
     if name == "ga" and len(objectives) != 1:
         raise ManifestError(f"{where} objectives: ga minimizes exactly one objective, got "
                             f"{list(objectives)} (use nsga2 for several)")
@@ -341,8 +347,9 @@ def load_study_manifest(path: str | Path) -> StudyManifest:
     controller = settings_from_table(MPCSettings, controller_table, f"{path}: [controller]")
     plant = settings_from_table(PlantSettings, data.get("plant", {}), f"{path}: [plant]")
     objectives = objective_settings_from_table(data.get("objectives", {}),
-                                               f"{path}: [objectives]")
-    algorithm = parse_algorithm(data["algorithm"], path)
+                                               f"{path}: [objectives]",
+                                               composed.problem.objectives_module)
+    algorithm = parse_algorithm(data["algorithm"], path, objectives.minimizable_metrics())
     execution, limit_values = parse_execution(data.get("execution", {}), path)
     limits = ClosedLoopSettings(until_s=run.get("until_s"), **limit_values)
     design_variables = tuple(composed.graph.design_variables)
