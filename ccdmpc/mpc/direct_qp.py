@@ -231,10 +231,9 @@ class DirectClarabelMPC:
         if not (st.energy_price_scale > 0 and np.any(prices != 0)):
             return
         for fb in spec.price_feedback:
-            state = float(x_now[model.state_names.index(fb.state)])
+            factor = fb.factor(float(x_now[model.state_names.index(fb.state)]))
             for label in fb.edges:
-                prices[model.edge_names.index(label)] *= max(0.0, 1.0 + fb.gain
-                                                              * (fb.reference - state))
+                prices[model.edge_names.index(label)] *= factor
         g_x, g_u, _ = model.edge_flow_gradient(lin.x, lin.u, lin.xs, prices)
         M, Nm, c = alg_map
         n_d, m = dyn.size, model.n_inputs

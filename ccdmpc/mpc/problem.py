@@ -187,7 +187,7 @@ class CentralizedMPC:
         prices = self.price.copy()
         names = self.model.state_names
         for fb in self.spec.price_feedback:
-            factor = max(0.0, 1.0 + fb.gain * (fb.reference - float(x_now[names.index(fb.state)])))
+            factor = fb.factor(float(x_now[names.index(fb.state)]))
             for label in fb.edges:
                 prices[self.model.edge_names.index(label)] *= factor
         return prices

@@ -66,6 +66,10 @@ class PriceFeedback:
     gain: float
     edges: tuple[str, ...]
 
+    def factor(self, value: float) -> float:
+        """The price multiplier at a measured ``value`` of :attr:`state`."""
+        return max(0.0, 1.0 + self.gain * (self.reference - value))
+
 
 @dataclass(frozen=True)
 class PhysicalRange:

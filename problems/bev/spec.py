@@ -60,12 +60,7 @@ def energy_prices() -> dict[str, float]:
 
 def energy_accounting() -> EnergyAccounting:
     """What the energy audit and the prediction check name (:mod:`.control`)."""
-    return EnergyAccounting(
-        non_energy_states=control.NON_ENERGY_STATES, sources=control.ENERGY_SOURCES,
-        losses=control.ENERGY_LOSSES, internal_losses=control.INTERNAL_LOSSES,
-        brake_edges=control.BRAKE_EDGES, driveline_edges=control.DRIVELINE_EDGES,
-        wheel_state=control.SPEED_STATE, generator_edges=(),
-        battery_current_state=control.BATTERY_CURRENT_STATE, charge_state=control.SOC_STATE)
+    return hev_spec.accounting_of(control, generator_edges=())
 
 
 def control_spec() -> ControlSpec:

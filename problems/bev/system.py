@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ccdmpc.graph import Affine, DesignVariable, Scaling, SystemBuilder
-from ccdmpc_problems.hev import components as hev_c
 from ccdmpc_problems.hev import nonlinear as hev_nl
 from ccdmpc_problems.hev import system as hev
 
@@ -149,10 +148,6 @@ def nominal_voltages(soc: float = INITIAL_SOC) -> dict[str, float]:
     return out
 
 
-def _mass_flow(kind: str, omega: float) -> float:
-    return hev_nl.air_mass_flow(omega) if kind == "air" else hev_nl.liquid_mass_flow(omega)
-
-
 def build_system(ambient_degC: float = 25.0) -> SystemBuilder:
     """Declare the BEV (36 of the HEV's 42 graphs, 50 of its 60 connections).
 
@@ -186,42 +181,12 @@ def build_system(ambient_degC: float = 25.0) -> SystemBuilder:
         system.add_input(name, low, high, nominal, "1", text)
     system.add_input("brake_command", 0.0, 1.0, 0.0, "1",
                      "brake command; brake torque 3840 * u * f_sig(omega) N*m")
-    for name, (machine, _, kind) in MASS_FLOW_INPUTS.items():
-        speeds = hev.PUMP_SPEED_RANGE if kind == "liquid" else hev.FAN_SPEED_RANGE
-        low, high = (_mass_flow(kind, w) for w in speeds)
-        comp = hev_c.PUMP if kind == "liquid" else hev_c.FAN
-        nominal = _mass_flow(kind, hev.steady_machine_speed(
-            volts[hev.MACHINE_CONVERTER[machine]], comp))
-        system.add_input(name, low, high, nominal, "kg/s",
-                         f"{kind} mass flow driven by {machine} (HEV supp. Eq. "
-                         f"{7 if kind == 'air' else 8}); bounds = map over "
-                         f"{speeds[0]:g}-{speeds[1]:g} rad/s")
-
-    for inst, number in AMBIENT_SINKS:
-        system.set_external(inst, number, float(ambient_degC))
-    for inst, number in ZERO_SINKS:
-        system.set_external(inst, number, 0.0)
-
+    hev.add_mass_flow_inputs(system, MASS_FLOW_INPUTS, volts, "HEV supp.")
+    hev.set_sinks(system, AMBIENT_SINKS, ZERO_SINKS, ambient_degC)
     # Initial conditions (the HEV's rule): temperatures at ambient, SOC INITIAL_SOC,
     # speeds/currents/distance 0, voltages at the open-circuit operating point, VCS state 1
     # at its steady value.
-    for inst, comp in system.instances.items():
-        for v in comp.vertices:
-            if v.unit == "degC" and not v.is_algebraic:
-                system.set_initial(inst, v.number, ambient_degC)
-    system.set_initial("battery", 1, INITIAL_SOC)
-    system.set_initial("hv_bus", 1, volts["hv"])
-    for inst in ("inverter", "converter_1"):
-        system.set_initial(inst, 1, volts["hv"])
-        system.set_initial(inst, 3, volts[inst])
-    system.set_initial("lv_bus", 1, volts["lv"])
-    for k in range(2, 8):
-        system.set_initial(f"converter_{k}", 1, volts["lv"])
-        system.set_initial(f"converter_{k}", 3, volts[f"converter_{k}"])
-    system.set_initial("vcs", 1, float(hev_c.VCS.edge(1).alpha) * volts["converter_4"] ** 2)
-
-    for variable in DESIGN_VARIABLES:
-        system.add_design_variable(variable)
-    for scaling in design_scalings():
-        system.scale(scaling)
+    hev.set_initial_conditions(system, volts, INITIAL_SOC, ("inverter", "converter_1"),
+                               ambient_degC)
+    hev.add_design(system, DESIGN_VARIABLES, design_scalings())
     return system

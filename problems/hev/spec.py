@@ -128,9 +128,16 @@ def energy_prices() -> dict[str, float]:
 
 def energy_accounting() -> EnergyAccounting:
     """What the energy audit and the prediction check name (problems/hev/control.py)."""
+    return accounting_of(control, control.GENERATOR_EDGES)
+
+
+def accounting_of(names, generator_edges: tuple[str, ...]) -> EnergyAccounting:
+    """The :class:`EnergyAccounting` of a vehicle whose control module ``names`` declares
+    the HEV's constants (NON_ENERGY_STATES, ENERGY_SOURCES, ENERGY_LOSSES, INTERNAL_LOSSES,
+    BRAKE_EDGES, DRIVELINE_EDGES, SPEED_STATE, BATTERY_CURRENT_STATE, SOC_STATE)."""
     return EnergyAccounting(
-        non_energy_states=control.NON_ENERGY_STATES, sources=control.ENERGY_SOURCES,
-        losses=control.ENERGY_LOSSES, internal_losses=control.INTERNAL_LOSSES,
-        brake_edges=control.BRAKE_EDGES, driveline_edges=control.DRIVELINE_EDGES,
-        wheel_state=control.SPEED_STATE, generator_edges=control.GENERATOR_EDGES,
-        battery_current_state=control.BATTERY_CURRENT_STATE, charge_state=control.SOC_STATE)
+        non_energy_states=names.NON_ENERGY_STATES, sources=names.ENERGY_SOURCES,
+        losses=names.ENERGY_LOSSES, internal_losses=names.INTERNAL_LOSSES,
+        brake_edges=names.BRAKE_EDGES, driveline_edges=names.DRIVELINE_EDGES,
+        wheel_state=names.SPEED_STATE, generator_edges=generator_edges,
+        battery_current_state=names.BATTERY_CURRENT_STATE, charge_state=names.SOC_STATE)

@@ -320,31 +320,55 @@ def build_system(ambient_degC: float = 25.0) -> SystemBuilder:
                      "engine throttle; tau_e = throttle * envelope(omega)")
     system.add_input("brake_command", 0.0, 1.0, 0.0, "1",
                      "brake command; brake torque 3840 * u * f_sig(omega) N*m")
-    for name, (machine, _, kind) in MASS_FLOW_INPUTS.items():
+    add_mass_flow_inputs(system, MASS_FLOW_INPUTS, volts, "supp.")
+    set_sinks(system, AMBIENT_SINKS, ZERO_SINKS, ambient_degC)
+    # Initial conditions: temperatures at ambient, SOC 0.5, speeds/currents/distance 0,
+    # voltages at the open-circuit operating point, VCS state 1 at its steady value.
+    set_initial_conditions(system, volts, INITIAL_SOC, ("inverter", "rectifier", "converter_1"),
+                           ambient_degC)
+    add_design(system, DESIGN_VARIABLES, design_scalings())
+    return system
+
+
+def add_mass_flow_inputs(system: SystemBuilder, mass_flow_inputs: dict, volts: dict[str, float],
+                         source: str) -> None:
+    """Declare one mass-flow input per entry of ``mass_flow_inputs`` (name -> (machine,
+    instances, "air" or "liquid")): bounds the fan or pump map over its speed range, kg/s,
+    nominal at the machine's steady speed on its converter's nominal voltage (``volts``);
+    ``source`` names the supplement the equations come from in each description."""
+    for name, (machine, _, kind) in mass_flow_inputs.items():
         speeds = PUMP_SPEED_RANGE if kind == "liquid" else FAN_SPEED_RANGE
         low, high = (_mass_flow(kind, w) for w in speeds)
         comp = c.PUMP if kind == "liquid" else c.FAN
         nominal = _mass_flow(kind, steady_machine_speed(volts[MACHINE_CONVERTER[machine]],
                                                         comp))
         system.add_input(name, low, high, nominal, "kg/s",
-                         f"{kind} mass flow driven by {machine} (supp. Eq. "
+                         f"{kind} mass flow driven by {machine} ({source} Eq. "
                          f"{7 if kind == 'air' else 8}); bounds = map over "
                          f"{speeds[0]:g}-{speeds[1]:g} rad/s")
 
-    for inst, number in AMBIENT_SINKS:
+
+def set_sinks(system: SystemBuilder, ambient_sinks, zero_sinks, ambient_degC: float) -> None:
+    """Ambient sinks at ``ambient_degC`` (degC), the others at 0."""
+    for inst, number in ambient_sinks:
         system.set_external(inst, number, float(ambient_degC))
-    for inst, number in ZERO_SINKS:
+    for inst, number in zero_sinks:
         system.set_external(inst, number, 0.0)
 
-    # Initial conditions: temperatures at ambient, SOC 0.5, speeds/currents/distance 0,
-    # voltages at the open-circuit operating point, VCS state 1 at its steady value.
+
+def set_initial_conditions(system: SystemBuilder, volts: dict[str, float], initial_soc: float,
+                           hv_converters: tuple[str, ...], ambient_degC: float) -> None:
+    """Temperatures at ambient (degC), SOC ``initial_soc``, the buses and converters at
+    ``volts`` (V; ``hv_converters`` hang on the high-voltage bus, ``converter_2`` ...
+    ``converter_7`` on the low-voltage one), VCS state 1 at its steady value; every other
+    state (speeds, currents, distance) starts at 0."""
     for inst, comp in system.instances.items():
         for v in comp.vertices:
             if v.unit == "degC" and not v.is_algebraic:
                 system.set_initial(inst, v.number, ambient_degC)
-    system.set_initial("battery", 1, INITIAL_SOC)
+    system.set_initial("battery", 1, initial_soc)
     system.set_initial("hv_bus", 1, volts["hv"])
-    for inst in ("inverter", "rectifier", "converter_1"):
+    for inst in hv_converters:
         system.set_initial(inst, 1, volts["hv"])
         system.set_initial(inst, 3, volts[inst])
     system.set_initial("lv_bus", 1, volts["lv"])
@@ -353,8 +377,10 @@ def build_system(ambient_degC: float = 25.0) -> SystemBuilder:
         system.set_initial(f"converter_{k}", 3, volts[f"converter_{k}"])
     system.set_initial("vcs", 1, float(c.VCS.edge(1).alpha) * volts["converter_4"] ** 2)
 
-    for variable in DESIGN_VARIABLES:
+
+def add_design(system: SystemBuilder, variables, scalings) -> None:
+    """Declare the design variables and the scalings (Eq. 3) they act through."""
+    for variable in variables:
         system.add_design_variable(variable)
-    for scaling in design_scalings():
+    for scaling in scalings:
         system.scale(scaling)
-    return system
