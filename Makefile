@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 .PHONY: run validation test test-all bench tables short-studies studies export reruns prune \
-	robustness lint clean clean-numba bev-validation
+	robustness lint docs clean clean-numba bev-validation
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -114,6 +114,11 @@ bev-validation: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks
 
+# The documentation site: docs/ and the API reference built from the numpydoc docstrings
+# (mkdocs.yml) -> site/. Warnings are errors.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict
+
 # numba's on-disk caches are keyed by each function's own file: after editing a compiled
 # helper that another file's compiled function calls, `make clean-numba` (see README).
 clean-numba:
@@ -121,4 +126,4 @@ clean-numba:
 	rm -rf "$${CCDMPC_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/ccdmpc/kernels}"
 
 clean: clean-numba
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache site
