@@ -20,6 +20,12 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
 plugins:
   - search
   - mkdocstrings:
@@ -38,6 +44,21 @@ plugins:
 
 nav:
   - Home: index.md
+  - Using it:
+      - One closed-loop evaluation: evaluation.md
+      - Long runs: long-runs.md
+      - Drive cycles: drive-cycles.md
+      - Exploring a Pareto front: pareto.md
+      - Roughness: robustness.md
+      - Results and what is checked: results.md
+  - How it works:
+      - Architecture: architecture.md
+      - Decisions where the paper is silent: decisions.md
+      - Performance: performance.md
+  - Extending it:
+      - Adding a problem: adding-a-problem.md
+      - Adding an objective: adding-an-objective.md
+      - QP backends and plant integrators: backends-and-integrators.md
   - API reference:
       - ccdmpc.graph: api/graph.md
       - ccdmpc.model: api/model.md
