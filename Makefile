@@ -31,8 +31,9 @@ test-all: $(STAMP)
 	$(PY) -m pytest -m ""
 
 # Full benchmark: the MPC call part by part, whole-UDDS evaluations for each phi_1, the
-# throughput runs, the plant-accuracy table. The committed report compared against two
-# other checkouts, ../main and the baseline ../base (git worktree add ../base eb84cc9):
+# throughput runs, the plant-accuracy table (docs/performance.md). Comparisons need other
+# checkouts: make a baseline of the version you choose with `git worktree add ../base
+# COMMIT` and name it in BENCH_ARGS, e.g. against it and a second checkout ../main:
 # make bench BENCH_ARGS="--repeats 2 --compare ../main ../base --parts-clocks cpu \
 #     --whole-vs ../base --whole-rounds 3"        (about 15 minutes here)
 # A quick look: make bench BENCH_ARGS="--until 60 --repeats 1 --parallel-evals 4"
@@ -120,7 +121,8 @@ docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict
 
 # numba's on-disk caches are keyed by each function's own file: after editing a compiled
-# helper that another file's compiled function calls, `make clean-numba` (see README).
+# helper that another file's compiled function calls, `make clean-numba`
+# (docs/performance.md).
 clean-numba:
 	find ccdmpc -name '*.nbi' -delete -o -name '*.nbc' -delete
 	rm -rf "$${CCDMPC_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/ccdmpc/kernels}"
