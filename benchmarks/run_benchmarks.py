@@ -310,8 +310,9 @@ def render(r: dict) -> str:
 
 
 def _objectives_cell(e1: dict) -> str:
-    """The objectives' time in eb84cc9's scope (its ``objectives_s``: the objective terms
-    from the samples and J_en's flows), beside everything the hold's measurement costs."""
+    """The objectives' time in the baseline checkout's scope (its ``objectives_s``: the
+    objective terms from the samples and J_en's flows), beside everything the hold's
+    measurement costs."""
     total, nodes = e1.get("objectives_s"), e1.get("audit_nodes_s")
     if total is None or nodes is None:
         return "not measured"
@@ -324,7 +325,8 @@ def _objectives_cell(e1: dict) -> str:
 
 
 def _call_ratio(r: dict) -> str:
-    """This branch's MPC call (linearization + MPC) over eb84cc9's, if it was compared."""
+    """This checkout's MPC call (linearization + MPC) over the baseline checkout's (the
+    compared checkout whose folder is named after it below), if it was compared."""
     cols = r["mpc_parts"]["checkouts"]
     this = cols.get("this branch", {})
     other = next((v for k, v in cols.items() if "eb84cc9" in k), None)

@@ -15,11 +15,11 @@ docs/long-runs.md): two runs in one process, runs in fresh processes and runs wi
 relative (``supplied_MJ`` at phi_1 = 1 s, a small net energy; the others <= 4e-7), at
 phi_1 = 3 s by <= 1.4e-8. Real numerics changes move them much more: plant ``rtol`` 1e-5 ->
 1e-6 by up to 7.4e-5 at phi_1 = 3 s (J_st 3.7e-5, speed error 2.7e-5, supplied 2.1e-5,
-brake 7.4e-5) and by 0.15 (J_st) at phi_1 = 1 s; a tracking weight 10 % higher by 0.25
-(brake) / 1.3e-4 (J_st) at 3 s and 0.26 (J_st) at 1 s (these figures were measured at
-evaluation version 6; the negative test now lowers the weight by 10 %, to phi_3 = 90: above
-phi_3 = 100 every other cost term scales with it, so a higher weight changes only the soft
-bounds' relative price). :data:`RTOL` = 1e-5 sits between;
+brake 7.4e-5) and by 0.15 (J_st) at phi_1 = 1 s; a tracking weight 10 % off by about
+0.25 (brake) / 1.3e-4 (J_st) at 3 s and 0.26 (J_st) at 1 s. The negative test lowers the
+weight by 10 %, to phi_3 = 90: above phi_3 = 100 every other cost term scales with it, so a
+higher weight changes only the soft bounds' relative price. :data:`RTOL` = 1e-5 sits
+between;
 counts (``mpc_calls``, ``mpc_failures``) must be equal.
 """
 

@@ -2,7 +2,8 @@
 figures within a few percent of their measured values (a regression of the controller
 moves them by more; tolerance and rounding changes move them by ~0.1-2 %).
 
-Measured at evaluation version 12: 40 s of UDDS: mean speed error 0.0803 mph, J_st
+The reference values, at the evaluation version the golden test pins (re-measure them
+when it is bumped): 40 s of UDDS: mean speed error 0.0803 mph, J_st
 0.002073, J_en 0.01214, J_sc 0, SOC in [0.4902, 0.5], temperatures in [24.56, 27.43] degC,
 largest speed error 0.97 mph; the full UDDS (slow): 0.0992 mph, J_st 0.0799, J_en 0.639,
 J_sc 3.9e-6 (SOC reaches 0.290, 0.010 below its soft bound; problems/hev/ASSUMPTIONS.md

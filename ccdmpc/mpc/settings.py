@@ -38,18 +38,18 @@ class MPCSettings:
     band_floor : float
         Floor of the ``"relative"`` band as a fraction of each input's range: how fast an
         input near 0 can rise (``eps * band_floor`` of its range a call). The default, 0.25,
-        was chosen on the hybrid-electric example's base design over UDDS: 0.1 left the
+        is chosen on the hybrid-electric example's base design over UDDS: 0.1 leaves the
         vehicle behind after each dip of the inverter duty (J_st 36 times larger), 0.5 and
-        more outran the linearization (that problem's ASSUMPTIONS.md, section 14).
+        more outrun the linearization (that problem's ASSUMPTIONS.md, section 14).
     input_change_weight : float
         Penalty on squared input changes, each normalized by its range (makes the optimum
         unique; the paper has none: 0 reproduces it literally). The default, 1e4, makes a
         move of 1 % of an input's range cost like a 0.1 rad/s speed error at phi_3 = 100.
-        At 1e-2 the penalty was negligible, and the MPC moved a power-split hybrid's
-        rectifier duty on differences of rounding; at 1000 it still moved that duty from
+        At 1e-2 the penalty is negligible, and the MPC moves a power-split hybrid's
+        rectifier duty on differences of rounding; at 1000 it still moves that duty from
         one edge of its band to the other call after call, so that the engine-generator
-        pair swung by 100 rad/s and tolerance reruns of the closed loop moved J_st by up to
-        18 % (README, "Decisions where the paper is silent").
+        pair swings by 100 rad/s and tolerance reruns of the closed loop move J_st by up to
+        18 % (docs/decisions.md, "Cost").
     input_effort_weight : float
         Scale of the problem's input-effort penalty (``ControlSpec.input_effort``, e.g. on
         brake and throttle): breaks the tie between, e.g., driving the motor and braking at
@@ -65,11 +65,12 @@ class MPCSettings:
         ``phi_3 / shaping_reference_weight``, so that they break the same ties and price
         energy alike at every phi_3, and phi_3 trades tracking against what it trades it
         against in Eq. (12): the soft state bounds. Below it they keep their
-        stated weights (smaller tie-breakers made the closed loop rough: a tolerance rerun
-        of a phi_3 = 25 design moved J_st by 33 % with them scaled down, by 0.7 % without,
-        results/robustness.md). 0 keeps them fixed whatever
-        phi_3 (then, at large phi_3, they no longer break ties: tracking got worse as phi_3
-        grew, README "Decisions where the paper is silent").
+        stated weights (smaller tie-breakers make the closed loop rough: a tolerance rerun
+        of a phi_3 = 25 design moves J_st by 33 % with them scaled down, by 0.7 % without,
+        results/robustness.md).
+        0 keeps them fixed whatever phi_3 (then, at large phi_3, they stop breaking ties:
+        tracking gets worse as phi_3 grows, docs/decisions.md, "Every added term means the
+        same at every phi_3").
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     reduction : {"auto", "eigen", "none"}

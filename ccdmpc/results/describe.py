@@ -49,8 +49,8 @@ def describe_model(problem: str, picture: str | None = None) -> str:
 
 
 def _parameters_line(model: GraphModel) -> str:
-    """How the plant evaluates the state-dependent nonlinear parameters (README "Nonlinear
-    functions the plant compiles")."""
+    """How the plant evaluates the state-dependent nonlinear parameters
+    (docs/adding-a-problem.md, "Nonlinear functions the plant compiles")."""
     structure = model.derived("compiled_structure", HoldStructure)
     count = len(structure.state_params) + len(structure.caps)
     if count == 0:
