@@ -8,7 +8,7 @@ defaults) fails this test: then bump ``ccdmpc.study.versions.EVALUATION_VERSION`
 (``python tests/golden_loop.py 1`` and ``... 3`` print the new values) in one commit, so
 stores refuse to mix old and new numbers.
 
-Tolerance (measured on the development machine, 2 cores, numpy/OpenBLAS; see
+Tolerance (measured on a 2-core machine, numpy/OpenBLAS; see
 docs/long-runs.md): two runs in one process, runs in fresh processes and runs with
 ``OPENBLAS_NUM_THREADS=1`` are bit-identical. A perturbation far above last-bit noise
 (plant ``rtol`` or tracking weight times 1 + 1e-9) moves the metrics by at most 4.5e-6
