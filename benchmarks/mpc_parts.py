@@ -163,8 +163,8 @@ def bench_mpc_parts(until_s: float | None, compare: list[str], repeats: int = 1,
     """The per-part table's numbers: this checkout and each of ``compare``, alternately, in
     CPU time (the table) and in wall time (the call totals; ``clocks`` may leave it out)."""
     until = 1369.0 if until_s is None else until_s
-    names = ["this branch", *compare]
-    paths = {"this branch": ROOT, **{p: Path(p) for p in compare}}
+    names = ["this checkout", *compare]
+    paths = {"this checkout": ROOT, **{p: Path(p) for p in compare}}
     clocks = ("cpu", *[c for c in clocks if c != "cpu"])
     runs = {clock: {name: [] for name in names} for clock in clocks}
     with tempfile.TemporaryDirectory() as tmp:
@@ -172,7 +172,7 @@ def bench_mpc_parts(until_s: float | None, compare: list[str], repeats: int = 1,
         for rep in range(repeats):
             for clock in clocks:
                 for name in names:
-                    save = saved if (rep, clock, name) == (0, "cpu", "this branch") else None
+                    save = saved if (rep, clock, name) == (0, "cpu", "this checkout") else None
                     runs[clock][name].append(run_probe(paths[name], until, save,
                                                        cpu=clock == "cpu"))
         floor = floors(saved, passes)
@@ -190,7 +190,7 @@ def render_mpc_parts(report: dict) -> list[str]:
              f"Every call of a closed loop over the first {report['until_s']:g} s of UDDS, "
              "medians per call of the thread's CPU time (unaffected by other processes on "
              f"this shared machine; {report['repeats']} run(s) of each checkout, "
-             "alternately, single-threaded BLAS); the floor from replays of this branch's "
+             "alternately, single-threaded BLAS); the floor from replays of this checkout's "
              "calls (`benchmarks/mpc_parts.py`). Other checkouts time their parameter update "
              "and maps together (setup); their Clarabel time is cvxpy's call into it.", "",
              "| part (ms per call) | " + " | ".join(names) + " | floor |",

@@ -189,7 +189,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3, help="whole-evaluation repeats")
     parser.add_argument("--compare", nargs="*", default=[],
                         help="other checkouts whose MPC call is timed side by side (e.g. "
-                        "an old commit's worktree)")
+                        "a worktree of the baseline commit)")
     parser.add_argument("--parts-repeats", type=int, default=1,
                         help="closed loops per checkout for the per-part table")
     parser.add_argument("--parts-clocks", nargs="+", choices=("cpu", "wall"),
@@ -198,8 +198,9 @@ def main() -> int:
                         default="all",
                         help="mpc-parts / whole: only that table (printed, not written)")
     parser.add_argument("--whole-vs", type=Path, default=None,
-                        help="a checkout (e.g. a worktree of eb84cc9) whose whole simulate "
-                        "process is timed in turn with this one's")
+                        help="a checkout (e.g. a baseline worktree made by git worktree "
+                        "add ../base COMMIT) whose whole simulate process is timed in turn "
+                        "with this one's")
     parser.add_argument("--whole-rounds", type=int, default=3)
     parser.add_argument("--per-dt-vs", type=Path, default=None,
                         help="a checkout against which the base design's whole simulate "
@@ -296,10 +297,10 @@ def render(r: dict) -> str:
               *render_accuracy(r["plant_accuracy"]),
               "## Targets", "",
               "| target | measured |", "|---|---|",
-              "| whole simulate process >= 4x faster than eb84cc9 (side by side) | "
+              "| whole simulate process >= 4x faster than the baseline checkout (side by side) | "
               + (f"{r['whole_process']['speedup']:.2f}x" if "whole_process" in r else "not run")
               + " |",
-              f"| MPC call <= 0.5x eb84cc9's (linearization + MPC) | "
+              f"| MPC call <= 0.5x the baseline checkout's (linearization + MPC) | "
               f"{_call_ratio(r)} |",
               f"| peak memory <= 500 MB per worker | "
               f"{max(par[1]['peak_rss_mb_per_worker'], par[2]['peak_rss_mb_per_worker']):.0f} MB |",
@@ -318,18 +319,18 @@ def _objectives_cell(e1: dict) -> str:
         return "not measured"
     terms = total - nodes
     share = 0.1 * nodes  # J_en's 10 of the about 100 nodes a hold, by count
-    return (f"{terms + share:.2f} s in eb84cc9's scope: the objective terms {terms:.2f} s "
+    return (f"{terms + share:.2f} s in the baseline's scope: the objective terms {terms:.2f} s "
             f"plus J_en's share of the nodes' batch ({share:.2f} s: 10 of the about 100 "
             f"nodes a hold); {total:.2f} s with the energy audit and the prediction check, "
-            "which eb84cc9 did not have")
+            "which the baseline did not have")
 
 
 def _call_ratio(r: dict) -> str:
     """This checkout's MPC call (linearization + MPC) over the baseline checkout's (the
-    compared checkout whose folder is named after it below), if it was compared."""
+    first compared checkout), if one was compared."""
     cols = r["mpc_parts"]["checkouts"]
-    this = cols.get("this branch", {})
-    other = next((v for k, v in cols.items() if "eb84cc9" in k), None)
+    this = cols.get("this checkout", {})
+    other = next((v for k, v in cols.items() if k != "this checkout"), None)
     if not other or "call_ms" not in this or "call_ms" not in other:
         return "not compared"
     return f"{this['call_ms'] / other['call_ms']:.2f}x ({this['call_ms']:.2f} ms)"
@@ -357,7 +358,7 @@ def render_accuracy(acc: dict) -> list[str]:
 
 
 PROFILE_NOTES = [
-    "## What bounds an evaluation (measured part by part on this machine, evaluation version 6)",
+    "## What bounds an evaluation (measured part by part on this machine)",
     "",
     "* **Plant**, about 2.4 s over UDDS (100,489 BDF steps, about 73 a hold; 214k",
     "  right-hand sides, about 1,800 Jacobians, 25k LU factorizations). Each hold's start",
@@ -372,11 +373,11 @@ PROFILE_NOTES = [
     "  the symbolic elimination of earlier factorizations with the same pattern and pivots",
     "  (same factors bit for bit; the dense-scanning elimination took 22 us, 16 of them",
     "  scanning). The step count is the",
-    "  model's: the error norms are dominated by a lightly damped generator-current /",
-    "  rectifier-voltage oscillation (about 3 Hz, damping ratio 0.006 while the rectifier",
-    "  duty is near 0) that every input jump excites. Opening the generator's own path when",
-    "  the gates are off removes it (from evaluation version 10 on: the base design then",
-    "  takes 70.9k steps instead of 127.6k). Quasi-steady states below 1e-3 s",
+    "  model's. With the generator's path closed while the rectifier's gates are off, a",
+    "  lightly damped generator-current / rectifier-voltage oscillation (about 3 Hz, damping",
+    "  ratio 0.006) that every input jump excites dominates the error norms; the model opens",
+    "  that path with the gates off (the base design takes 70.9k steps over UDDS, 127.6k",
+    "  with the path closed). Quasi-steady states below 1e-3 s",
     "  cut the steps by 20 % but grew the plant's error about 100x (kept off).",
     "* **Objectives, energy audit and prediction check**, about 0.85 s (0.62 ms a hold): the",
     "  objective terms from the samples 0.14 s; the rest is the about 100 audit nodes a hold",
