@@ -8,18 +8,18 @@ defaults) fails this test: then bump ``ccdmpc.study.versions.EVALUATION_VERSION`
 (``python tests/golden_loop.py 1`` and ``... 3`` print the new values) in one commit, so
 stores refuse to mix old and new numbers.
 
-Tolerance (measured on the development machine, 2 cores, numpy/OpenBLAS; see
+Tolerance (measured on a 2-core machine, numpy/OpenBLAS; see
 docs/long-runs.md): two runs in one process, runs in fresh processes and runs with
 ``OPENBLAS_NUM_THREADS=1`` are bit-identical. A perturbation far above last-bit noise
 (plant ``rtol`` or tracking weight times 1 + 1e-9) moves the metrics by at most 4.5e-6
 relative (``supplied_MJ`` at phi_1 = 1 s, a small net energy; the others <= 4e-7), at
 phi_1 = 3 s by <= 1.4e-8. Real numerics changes move them much more: plant ``rtol`` 1e-5 ->
 1e-6 by up to 7.4e-5 at phi_1 = 3 s (J_st 3.7e-5, speed error 2.7e-5, supplied 2.1e-5,
-brake 7.4e-5) and by 0.15 (J_st) at phi_1 = 1 s; a tracking weight 10 % higher by 0.25
-(brake) / 1.3e-4 (J_st) at 3 s and 0.26 (J_st) at 1 s (these figures were measured at
-evaluation version 6; the negative test now lowers the weight by 10 %, to phi_3 = 90: above
-phi_3 = 100 every other cost term scales with it, so a higher weight changes only the soft
-bounds' relative price). :data:`RTOL` = 1e-5 sits between;
+brake 7.4e-5) and by 0.15 (J_st) at phi_1 = 1 s; a tracking weight 10 % off by about
+0.25 (brake) / 1.3e-4 (J_st) at 3 s and 0.26 (J_st) at 1 s. The negative test lowers the
+weight by 10 %, to phi_3 = 90: above phi_3 = 100 every other cost term scales with it, so a
+higher weight changes only the soft bounds' relative price. :data:`RTOL` = 1e-5 sits
+between;
 counts (``mpc_calls``, ``mpc_failures``) must be equal.
 """
 
@@ -29,18 +29,18 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "12"
+PINNED_VERSION = "13"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.003047362658833421, "J_sc": 0.0, "J_en": 0.044180861706505606,
-          "mean_abs_speed_error_mph": 0.07424219423132412, "supplied_MJ": 0.03897553876781717,
-          "brake_MJ": 8.655714790610478e-07, "soc_delta_corr": 0.9951461124916461,
+    1.0: {"J_st": 0.003157745600005545, "J_sc": 0.0, "J_en": 0.04661423441352801,
+          "mean_abs_speed_error_mph": 0.07627129296476007, "supplied_MJ": 0.07962338965132357,
+          "brake_MJ": 8.618227511583502e-07, "soc_delta_corr": 0.9952118640277643,
           "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 0.14421428993693305, "J_sc": 0.0, "J_en": 0.04286930124984528,
-          "mean_abs_speed_error_mph": 0.5172736852173825, "supplied_MJ": 0.028410597155165262,
-          "brake_MJ": 0.0008140563779803929, "soc_delta_corr": 0.9199744056594135,
+    3.0: {"J_st": 0.14425403956283955, "J_sc": 0.0, "J_en": 0.04450061648739823,
+          "mean_abs_speed_error_mph": 0.5207032773919935, "supplied_MJ": 0.0585861982264876,
+          "brake_MJ": 0.000667818723313335, "soc_delta_corr": 0.9174035893021987,
           "mpc_calls": 15, "mpc_failures": 0},
 }
 

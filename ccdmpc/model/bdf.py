@@ -1,7 +1,7 @@
 """The plant's default integrator: scipy's BDF, its steps compiled.
 
-A plant hold takes 50 to 150 BDF steps (a lightly damped electrical oscillation that the
-input jumps excite limits the step size, see README "Plant integration").
+A plant hold takes tens of BDF steps (the electrical transients that an input jump excites
+limit the step size; docs/decisions.md, "Plant integration").
 :class:`BDFIntegrator` starts each hold as scipy's ``BDF.__init__`` does
 (:class:`ccdmpc.model.scipy_bdf_fork.BDFStart`: initial step, first Jacobian, differences
 array, constants); :func:`ccdmpc.model.bdf_steps.run_steps` then takes scipy's steps (the

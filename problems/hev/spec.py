@@ -90,14 +90,15 @@ def control_spec() -> ControlSpec:
 #: MPC price of the energy J_en measures (Sec. V.A: battery edges 4-6 and 8, engine edge 1),
 #: per joule: ENERGY_PRICE for engine shaft energy, EQUIVALENCE_FACTOR times it for the
 #: battery's (an ECMS equivalence factor: a joule taken from the battery must later be
-#: replaced through the engine, generator and charging losses).
+#: replaced through the engine, generator and charging losses). At 1.5 the base design ran
+#: its SOC down to 0.290 over UDDS, below its soft bound of 0.3; at 2.0 it stays above it
+#: in the default run and in reruns at rtol = atol 2e-6 ... 7e-6 (ASSUMPTIONS.md section 14).
 ENERGY_PRICE = 1e-2
-EQUIVALENCE_FACTOR = 1.5
+EQUIVALENCE_FACTOR = 2.0
 #: Adaptive equivalence (charge sustaining): battery prices times max(0, 1 + gain (0.5 -
-#: SOC)), so 2x at SOC 0.3 and 0 at SOC 0.7. At 10 the base design's SOC stayed above
-#: its soft bound of 0.3 over UDDS (at 5 it reaches 0.290), but tolerance reruns of the
-#: sampled designs moved J_st by a 90th percentile of 4.75 % instead of 2.43 % and J_en by
-#: 2.96 % instead of 1.69 % (results/robustness.md), so the gain stays 5.
+#: SOC)), so 2x at SOC 0.3 and 0 at SOC 0.7. A gain of 10 kept the base design's SOC above
+#: its bound too, but tolerance reruns of the sampled designs then moved J_st by a 90th
+#: percentile of 4.75 % instead of 2.43 % (ASSUMPTIONS.md section 14), so the gain is 5.
 SOC_PRICE_GAIN = 5.0
 
 
@@ -128,9 +129,16 @@ def energy_prices() -> dict[str, float]:
 
 def energy_accounting() -> EnergyAccounting:
     """What the energy audit and the prediction check name (problems/hev/control.py)."""
+    return accounting_of(control, control.GENERATOR_EDGES)
+
+
+def accounting_of(names, generator_edges: tuple[str, ...]) -> EnergyAccounting:
+    """The :class:`EnergyAccounting` of a vehicle whose control module ``names`` declares
+    the HEV's constants (NON_ENERGY_STATES, ENERGY_SOURCES, ENERGY_LOSSES, INTERNAL_LOSSES,
+    BRAKE_EDGES, DRIVELINE_EDGES, SPEED_STATE, BATTERY_CURRENT_STATE, SOC_STATE)."""
     return EnergyAccounting(
-        non_energy_states=control.NON_ENERGY_STATES, sources=control.ENERGY_SOURCES,
-        losses=control.ENERGY_LOSSES, internal_losses=control.INTERNAL_LOSSES,
-        brake_edges=control.BRAKE_EDGES, driveline_edges=control.DRIVELINE_EDGES,
-        wheel_state=control.SPEED_STATE, generator_edges=control.GENERATOR_EDGES,
-        battery_current_state=control.BATTERY_CURRENT_STATE, charge_state=control.SOC_STATE)
+        non_energy_states=names.NON_ENERGY_STATES, sources=names.ENERGY_SOURCES,
+        losses=names.ENERGY_LOSSES, internal_losses=names.INTERNAL_LOSSES,
+        brake_edges=names.BRAKE_EDGES, driveline_edges=names.DRIVELINE_EDGES,
+        wheel_state=names.SPEED_STATE, generator_edges=generator_edges,
+        battery_current_state=names.BATTERY_CURRENT_STATE, charge_state=names.SOC_STATE)
