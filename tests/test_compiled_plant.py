@@ -85,7 +85,7 @@ def test_compiled_bdf_takes_scipys_steps(points):
     solver = CompiledBDF(functions.rhs, 0.0, y0, 0.2, rhs=functions.rhs, jac=functions.jac,
                          rtol=1e-5, atol=1e-5)
     samples = np.linspace(0.01, 0.2, 20)
-    ok, _, times, steps, dense = run_steps(solver, samples)
+    ok, _, times, steps, dense = run_steps(solver, samples, functions.compiled_rhs(y0))
     assert ok
     assert times.size == ref.t.size - 1
     assert solver.nfev == ref.nfev and solver.njev == ref.njev
@@ -97,19 +97,20 @@ def test_compiled_bdf_takes_scipys_steps(points):
 
 
 def _two_runs(points, builders):
-    """The hold from ``states[1]`` with each of two solvers (``build(functions, y0)``):
-    their accepted steps, states, samples and counts must be equal bit for bit; returns
-    each solver's start (as built)."""
+    """The hold from ``states[1]`` with each of two solvers (``build(functions, y0)`` ->
+    ``(solver, compiled right-hand side or None)``): their accepted steps, states, samples
+    and counts must be equal bit for bit; returns each solver's start (as built)."""
     model, u, xs, states = points
     y0 = states[1][model.dynamic_index]
     samples = np.linspace(0.01, 0.2, 20)
     starts, runs = [], []
     for build in builders:
-        solver = build(HoldFunctions(model, u), y0)
+        solver, compiled = build(HoldFunctions(model, u), y0)
         starts.append((solver.h_abs, solver.newton_tol, solver.D[:2].copy(), solver.J.copy(),
                        solver.alpha, solver.gamma, solver.error_const, solver.nfev,
                        solver.njev))
-        runs.append((run_steps(solver, samples), solver.nfev, solver.njev, solver.nlu))
+        runs.append((run_steps(solver, samples, compiled), solver.nfev, solver.njev,
+                     solver.nlu))
     (a, *counts_a), (b, *counts_b) = runs
     assert a[0] and b[0] and counts_a == counts_b
     for got, want in zip(a[2:], b[2:], strict=True):
@@ -120,10 +121,10 @@ def _two_runs(points, builders):
 def test_the_lean_start_is_scipys_start_and_takes_the_same_steps(points):
     """BDFStart leaves what scipy's BDF.__init__ leaves (bit for bit), so the steps match."""
     start_a, start_b = _two_runs(points, [
-        lambda f, y0: CompiledBDF(f.rhs, 0.0, y0, 0.2, rhs=f.rhs, jac=f.jac, rtol=1e-5,
-                                  atol=1e-5, max_step=0.5),
-        lambda f, y0: BDFStart(f.rhs, f.jac, 0.0, y0, 0.2, rtol=1e-5, atol=1e-5,
-                               max_step=0.5)])
+        lambda f, y0: (CompiledBDF(f.rhs, 0.0, y0, 0.2, rhs=f.rhs, jac=f.jac, rtol=1e-5,
+                                   atol=1e-5, max_step=0.5), f.compiled_rhs(y0)),
+        lambda f, y0: (BDFStart(f.rhs, f.jac, 0.0, y0, 0.2, rtol=1e-5, atol=1e-5,
+                                max_step=0.5), f.compiled_rhs(y0))])
     for a, b in zip(start_a, start_b, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -224,15 +225,15 @@ def test_compiled_step_loop_passes_a_right_hand_side_error_through():
 
 
 def test_the_loops_own_kernel_call_equals_the_python_right_hand_side(points):
-    """run_steps runs a HoldFunctions' kernel inside its loop; through a plain callable it
+    """run_steps runs a hold's compiled right-hand side inside its loop; without one it
     calls the same right-hand side from Python: the same steps, bit for bit."""
-    def build(wrap):
+    def build(compiled):
         def solver(f, y0):
-            rhs = (lambda t, y: f.rhs(t, y)) if wrap else f.rhs
-            return CompiledBDF(rhs, 0.0, y0, 0.2, rhs=rhs, jac=f.jac, rtol=1e-5, atol=1e-5)
+            return (CompiledBDF(f.rhs, 0.0, y0, 0.2, rhs=f.rhs, jac=f.jac, rtol=1e-5,
+                                atol=1e-5), f.compiled_rhs(y0) if compiled else None)
         return solver
 
-    _two_runs(points, [build(False), build(True)])
+    _two_runs(points, [build(True), build(False)])
 
 
 def test_holds_in_two_threads_equal_the_same_holds_in_turn(points):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ccdmpc.model.hold_structure as hold_structure
+import ccdmpc.model.bdf as bdf
 from ccdmpc.model import build_model
 from ccdmpc.model.hold_functions import HoldFunctions
 from ccdmpc.model.lu_plans import factor_planned, new_plans, set_pattern
@@ -81,8 +81,7 @@ def test_a_hold_with_plans_equals_a_hold_without(monkeypatch):
     model, u, xs, x = hev_start(seed=2)
     grid = np.linspace(0.0, 0.5, 6)
     planned = Plant(build_model(build_system(25.0))).hold(0.0, 0.5, x, u, grid)
-    monkeypatch.setattr(hold_structure.HoldStructure, "lu_plans",
-                        lambda self: new_plans(self.dyn.size, slots=0))
+    monkeypatch.setattr(bdf, "new_plans", lambda n: new_plans(n, slots=0))
     dense = Plant(build_model(build_system(25.0))).hold(0.0, 0.5, x, u, grid)
     assert planned.success and dense.success
     np.testing.assert_array_equal(planned.samples, dense.samples)

@@ -1,6 +1,8 @@
 """The controller and integrator seams: a toy backend and a toy integrator, each added by
 one registration line, run through the closed loop and the plant."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -38,7 +40,7 @@ class RecordingBackend:
 class RadauIntegrator:
     """scipy's ``solve_ivp(method="Radau")`` behind the integrator interface."""
 
-    def __init__(self, rhs, jac, t0, y0, t1, settings):
+    def __init__(self, rhs, jac, t0, y0, t1, settings, compiled=None, workspace=None):
         self.args = (rhs, (t0, t1), y0)
         self.options = {"jac": jac, "rtol": settings.rtol, "atol": settings.atol,
                         "max_step": settings.max_step_s}
@@ -52,11 +54,34 @@ class RadauIntegrator:
         return sol.success, sol.message, sol.t[1:], sol.y.T[1:], samples
 
 
+class CompiledRadauIntegrator(RadauIntegrator):
+    """Radau whose right-hand side is the hold's compiled one (never the Python ``rhs`` it
+    is given), with the evaluations and their calls back into Python counted."""
+
+    counts: dict = {}
+
+    def __init__(self, rhs, jac, t0, y0, t1, settings, compiled=None, workspace=None):
+        assert compiled is not None, "the plant hands a compiled model its compiled rhs"
+        counts = CompiledRadauIntegrator.counts
+
+        def counting(name, function):
+            def call(*args):
+                counts[name] = counts.get(name, 0) + 1
+                return function(*args)
+            return call
+
+        hooks = ("set_point", "solve", "solve_in_python")
+        counted = replace(compiled, **{k: counting(k, getattr(compiled, k)) for k in hooks})
+        super().__init__(counting("evaluations", counted), jac, t0, y0, t1, settings)
+
+
 @pytest.fixture
 def registered():
     backends, integrators = dict(BACKENDS), dict(INTEGRATORS)
     register_backend("recording", RecordingBackend)  # the one registration line
     register_integrator("radau", RadauIntegrator)  # the one registration line
+    register_integrator("compiled_radau", CompiledRadauIntegrator)
+    CompiledRadauIntegrator.counts = {}
     RecordingBackend.calls = []
     yield
     BACKENDS.clear()
@@ -99,6 +124,26 @@ def test_a_registered_integrator_holds_like_the_default(registered):
     assert np.max(np.abs(holds["radau"].x - holds["bdf"].x) / scale) < 1e-6
     assert np.max(np.abs(holds["radau"].samples - holds["bdf"].samples)
                   / (1.0 + np.abs(holds["bdf"].samples))) < 1e-5
+    assert np.max(np.abs(holds["bdf"].x - x) / (1.0 + np.abs(x))) > 1e-4  # it did move
+
+
+def test_a_registered_integrator_can_evaluate_the_compiled_kernel(registered):
+    """The plant hands every integrator the hold's compiled right-hand side: one that
+    evaluates only it holds like the default to 1e-6, and its evaluations solve in the
+    compiled kernel (Python is called back only for the first factorization)."""
+    model = build_model(battery_bus.build_system())
+    u, xs = model.input_nominal.copy(), model.sink_values(0.0)
+    x = model.consistent(model.initial_state, u, xs)
+    u = np.clip(1.3 * u, model.input_lower, model.input_upper)
+    tight = {"rtol": 1e-9, "atol": 1e-9}
+    holds = {m: Plant(model, PlantSettings(method=m, **tight)).hold(0.0, 1.0, x, u)
+             for m in ("bdf", "compiled_radau")}
+    assert all(h.success for h in holds.values())
+    counts = CompiledRadauIntegrator.counts
+    assert counts["evaluations"] == holds["compiled_radau"].n_rhs > 10
+    assert counts.get("solve", 0) <= 1 and counts.get("solve_in_python", 0) == 0
+    scale = 1.0 + np.abs(holds["bdf"].x)
+    assert np.max(np.abs(holds["compiled_radau"].x - holds["bdf"].x) / scale) < 1e-6
     assert np.max(np.abs(holds["bdf"].x - x) / (1.0 + np.abs(x))) > 1e-4  # it did move
 
 

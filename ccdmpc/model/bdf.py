@@ -19,6 +19,8 @@ from scipy.integrate import BDF
 from scipy.linalg import lapack
 
 from ccdmpc.model.bdf_steps import run_steps
+from ccdmpc.model.compiled_rhs import CompiledRHS
+from ccdmpc.model.lu_plans import new_plans
 from ccdmpc.model.scipy_bdf_fork import BDFStart
 
 _getrf, _getrs = lapack.dgetrf, lapack.dgetrs
@@ -50,23 +52,31 @@ class LapackBDF(BDF):
 class CompiledBDF(LapackBDF):
     """:class:`LapackBDF` as the start of :func:`ccdmpc.model.bdf_steps.run_steps`.
 
-    ``rhs`` (optional) is the bare right-hand side the compiled loop calls, without scipy's
-    wrappers; ``nfev`` still counts every call. ``step()`` remains scipy's own.
+    ``rhs`` (optional, ``bare_rhs``) is the bare right-hand side the compiled loop calls,
+    without scipy's wrappers; ``nfev`` still counts every call. ``step()`` remains scipy's
+    own.
     """
 
     def __init__(self, fun, t0, y0, t_bound, rhs=None, **kwargs) -> None:
         super().__init__(fun, t0, y0, t_bound, **kwargs)
-        self._rhs = rhs
+        self.bare_rhs = rhs
 
 
 class BDFIntegrator:
     """The plant's default integrator (``PlantSettings.method = "bdf"``): scipy's BDF start
     (:class:`BDFStart`) over one hold, stepped by :func:`ccdmpc.model.bdf_steps.run_steps`
-    (interface: :mod:`ccdmpc.model.integrators`)."""
+    (interface: :mod:`ccdmpc.model.integrators`).
 
-    def __init__(self, rhs, jac, t0: float, y0: np.ndarray, t1: float, settings) -> None:
+    The hold's compiled right-hand side, when given, runs inside the compiled loop; the
+    Newton matrix's factorization plans are kept in ``workspace`` from hold to hold.
+    """
+
+    def __init__(self, rhs, jac, t0: float, y0: np.ndarray, t1: float, settings,
+                 compiled: CompiledRHS | None = None, workspace: dict | None = None) -> None:
         self.solver = BDFStart(rhs, jac, t0, y0, t1, rtol=settings.rtol, atol=settings.atol,
                                max_step=settings.max_step_s)
+        self.compiled = compiled
+        self.workspace = {} if workspace is None else workspace
 
     @property
     def nfev(self) -> int:
@@ -78,4 +88,7 @@ class BDFIntegrator:
 
     def run(self, sample_times: np.ndarray | None):
         """``(ok, message, step_times, step_states, samples)`` (see :func:`run_steps`)."""
-        return run_steps(self.solver, sample_times)
+        if "lu_plans" not in self.workspace:
+            self.workspace["lu_plans"] = new_plans(self.solver.n)
+        return run_steps(self.solver, sample_times, self.compiled,
+                         self.workspace["lu_plans"])

@@ -2,26 +2,43 @@
 
 :func:`run_steps` takes a hold's start (:class:`ccdmpc.model.scipy_bdf_fork.BDFStart`, or
 scipy's solver object :class:`ccdmpc.model.bdf.CompiledBDF`), sets the callbacks
-(:mod:`ccdmpc.model.bdf_callbacks`: the right-hand side's kernel runs in compiled code when
-it is a :class:`HoldFunctions` one) and runs
-:func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold` - scipy's ``BDF._step_impl`` control
-flow line by line, one numba function - to the end of the hold.
+(:mod:`ccdmpc.model.bdf_callbacks`: the hold's
+:class:`~ccdmpc.model.compiled_rhs.CompiledRHS`, when it is given one, runs in compiled
+code) and runs :func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold` - scipy's
+``BDF._step_impl`` control flow line by line, one numba function - to the end of the hold.
 """
 
 from __future__ import annotations
 
+from contextlib import nullcontext
+
 import numpy as np
 
 from ccdmpc.model.bdf_callbacks import CALLBACKS
-from ccdmpc.model.lu_plans import new_plans
+from ccdmpc.model.compiled_rhs import CompiledRHS, RHSKernel
+from ccdmpc.model.lu_plans import Plans, new_plans
 from ccdmpc.model.scipy_bdf_fork import OK, TOO_SMALL_STEP, step_hold
 
 
-def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
+def run_steps(solver, sample_times: np.ndarray | None, compiled: CompiledRHS | None = None,
+              plans: Plans | None = None, max_steps: int = 50_000):
     """Integrate ``solver`` (a fresh :class:`~ccdmpc.model.scipy_bdf_fork.BDFStart` or
     :class:`ccdmpc.model.bdf.CompiledBDF`) to its end: the accepted steps and the dense
     output at ``sample_times`` (each from the step that contains it, as ``OdeSolution``
     picks; a sample at the start is the start).
+
+    Parameters
+    ----------
+    solver
+        The hold's start; its ``bare_rhs`` (else its ``fun``) is the Python right-hand side.
+    sample_times : ndarray or None
+    compiled : CompiledRHS, optional
+        The same right-hand side for compiled code: the loop evaluates it without leaving
+        compiled code.
+    plans : Plans, optional
+        The Newton matrix's factorization plans (:mod:`ccdmpc.model.lu_plans`), kept
+        between holds by the caller; fresh ones by default.
+    max_steps : int
 
     Returns
     -------
@@ -35,28 +52,20 @@ def run_steps(solver, sample_times: np.ndarray | None, max_steps: int = 50_000):
     step_states = np.empty((max_steps, n))
     counts = np.zeros(3, dtype=np.int64)
     atol = np.broadcast_to(np.asarray(solver.atol, dtype=float), (n,)).copy()
-    rhs = solver._rhs if solver._rhs is not None else solver.fun
-    functions = getattr(rhs, "__self__", None)
-    parts = functions.compiled_rhs_parts(solver.y) \
-        if hasattr(functions, "compiled_rhs_parts") else None
-    use_kernel = parts is not None and rhs == functions.rhs
-    if not use_kernel:  # typed placeholders
-        parts = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0), np.int64),
-                 np.zeros((0, 0)), 0.0, np.zeros(0),
-                 (0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0),
-                  np.zeros(0), np.zeros(1, np.int64)))
-    plans = functions.s.lu_plans() if hasattr(functions, "compiled_rhs_parts") \
-        else new_plans(n, 4)
+    rhs = solver.bare_rhs if solver.bare_rhs is not None else solver.fun
+    kernel = RHSKernel.empty() if compiled is None else compiled.kernel
+    plans = new_plans(n, 4) if plans is None else plans
     previous = getattr(CALLBACKS, "callbacks", None)
-    CALLBACKS.callbacks = (rhs, solver.jac, functions)
+    CALLBACKS.callbacks = (rhs, solver.jac)
     try:
-        code, n_steps = step_hold(float(solver.t), float(solver.t_bound), solver.y.copy(),
-                                  solver.D, float(solver.h_abs), int(solver.order),
-                                  int(solver.n_equal_steps), np.ascontiguousarray(solver.J),
-                                  float(solver.rtol), atol, solver.alpha, solver.gamma,
-                                  solver.error_const, float(solver.max_step),
-                                  float(solver.newton_tol), times, samples, step_times,
-                                  step_states, counts, parts, use_kernel, plans)
+        with nullcontext() if compiled is None else compiled.running():
+            code, n_steps = step_hold(
+                float(solver.t), float(solver.t_bound), solver.y.copy(), solver.D,
+                float(solver.h_abs), int(solver.order), int(solver.n_equal_steps),
+                np.ascontiguousarray(solver.J), float(solver.rtol), atol, solver.alpha,
+                solver.gamma, solver.error_const, float(solver.max_step),
+                float(solver.newton_tol), times, samples, step_times, step_states, counts,
+                kernel, compiled is not None, plans)
     finally:
         CALLBACKS.callbacks = previous
     solver.nfev += int(counts[0])

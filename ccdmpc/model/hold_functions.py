@@ -1,13 +1,14 @@
 """The plant's right-hand side and Jacobian for one held input, through compiled kernels.
 
-:class:`HoldFunctions` is what :class:`ccdmpc.model.plant.Plant` hands to BDF for one hold:
-everything that depends on the input alone (input-only edge parameters, the factorization
-of the algebraic Jacobian) is computed once, and each call evaluates only the nonlinear
-parameters that read a state (compiled, :mod:`ccdmpc.model.compiled_parameters`, when the
-problem's functions allow it; else in Python), then one compiled pass
-(:mod:`ccdmpc.model.compiled`). The Python path of :class:`GraphModel` stays the oracle
-and the fallback (when the one-step algebraic solve fails its acceptance test, or when a
-parameter reads an algebraic state).
+:class:`HoldFunctions` is what :class:`ccdmpc.model.plant.Plant` hands its integrator for one
+hold (:meth:`HoldFunctions.rhs` and :meth:`HoldFunctions.jac`, and the same right-hand
+side for compiled code, :meth:`HoldFunctions.compiled_rhs`): everything that depends on the
+input alone (input-only edge parameters, the factorization of the algebraic Jacobian) is
+computed once, and each call evaluates only the nonlinear parameters that read a state
+(compiled, :mod:`ccdmpc.model.compiled_parameters`, when the problem's functions allow it;
+else in Python), then one compiled pass (:mod:`ccdmpc.model.compiled`). The Python path of
+:class:`GraphModel` stays the oracle and the fallback (when the one-step algebraic solve
+fails its acceptance test, or when a parameter reads an algebraic state).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from ccdmpc.model.compiled import (
     rhs_kernel,
 )
 from ccdmpc.model.compiled_parameters import evaluate_point, evaluate_rows
+from ccdmpc.model.compiled_rhs import CompiledRHS, KernelParameters, RHSKernel
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.hold_structure import HoldStructure, evaluates_elementwise
 from ccdmpc.model.sparse_lu import pack_factors
@@ -67,7 +69,7 @@ class HoldFunctions:
         self.psi, self.psi_c = model.psi.tolist(), model.psi_c.tolist()
         self.psi_array = np.ascontiguousarray(model.psi, dtype=float)
         self.psi_c_array = np.ascontiguousarray(model.psi_c, dtype=float)
-        self.lu_ready = np.zeros(1, dtype=np.int64)  # the compiled loop's "self.lu is set"
+        self.lu_ready = np.zeros(1, dtype=np.int64)  # compiled code's "self.lu is set"
         self.idx = np.concatenate([s.header, s.dyn, s.alg, np.zeros(na, dtype=np.int64)])
         self.work = np.empty(3 * n)
         self.jx = np.zeros((n, n))  # zero outside the structure, always
@@ -150,13 +152,12 @@ class HoldFunctions:
         dx[:] = f[s.dyn] / self.c[s.dyn]
         self._set_factorization()
 
-    def compiled_rhs_parts(self, xd: np.ndarray):
-        """What :func:`ccdmpc.model.bdf_steps.run_steps` needs to run :func:`rhs_kernel` in
-        its compiled loop: ``(z, P, idx, ints, floats, tol, work, parameters)``, or None
-        when this model's right-hand side is not compiled. ``parameters`` is
-        ``(address, u, sinks, a, c, psi, psi_c, lu_ready)``: the compiled parameters'
-        address (0: the loop calls back for them), what they read and the views of ``P``
-        they write; ``xd`` is the hold's start."""
+    def compiled_rhs(self, xd: np.ndarray) -> CompiledRHS | None:
+        """This hold's right-hand side for an integrator's compiled code (the numbers of
+        :meth:`rhs`), or None when this model's right-hand side is not compiled.
+
+        ``xd`` is the hold's start: the first hold of a model checks the compiled
+        parameters against Python's there (:meth:`_compiled_parameters_agree`)."""
         s = self.s
         if not s.supported:
             return None
@@ -165,9 +166,11 @@ class HoldFunctions:
             s.parameters_checked = True
             if not self._compiled_parameters_agree(xd):
                 s.parameters_address = address = 0
-        parameters = (address, self.u, self.z[self.model.n_states:], self.a, self.c,
-                      self.psi_array, self.psi_c_array, self.lu_ready)
-        return self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work, parameters
+        parameters = KernelParameters(address, self.u, self.z[self.model.n_states:], self.a,
+                                      self.c, self.psi_array, self.psi_c_array, self.lu_ready)
+        kernel = RHSKernel(self.z, self.P, self.idx, s.ints, s.floats, _TOL, self.work,
+                           parameters)
+        return CompiledRHS(kernel, self.set_point, self._solve, self.solve_in_python)
 
     def _compiled_parameters_agree(self, xd: np.ndarray) -> bool:
         """Whether the compiled parameters give Python's values at ``xd`` (to 1e-12),
@@ -194,7 +197,7 @@ class HoldFunctions:
         self._parameters(t, xd)
         return self.lu is not None
 
-    # -- what BDF calls ------------------------------------------------------------
+    # -- what the integrator calls -------------------------------------------------
     def rhs(self, t: float, xd: np.ndarray) -> np.ndarray:
         """``dx_d/dt`` at time ``t``."""
         self._parameters(t, xd)

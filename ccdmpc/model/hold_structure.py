@@ -10,13 +10,10 @@ structure.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 
 from ccdmpc.model.compiled_parameters import argument_list, compile_parameters, value_lines
 from ccdmpc.model.graph_model import GraphModel
-from ccdmpc.model.lu_plans import Plans, new_plans
 
 
 class HoldStructure:
@@ -96,15 +93,6 @@ class HoldStructure:
         self.e_tails, self.e_heads = model._f_tails, model._f_heads
         self.e_inputs, self.e_coef = model._f_inputs, model._f_coef
         self.vectorizes: dict[int, bool] = {}
-        self._lu_plans: dict[int, Plans] = {}
-
-    def lu_plans(self) -> Plans:
-        """The Newton-matrix factorization plans of this model for this thread (kept
-        between holds: :mod:`ccdmpc.model.lu_plans`)."""
-        key = threading.get_ident()
-        if key not in self._lu_plans:
-            self._lu_plans[key] = new_plans(self.dyn.size)
-        return self._lu_plans[key]
 
 
 def _generated_parameters(state_params, caps):

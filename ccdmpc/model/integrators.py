@@ -1,8 +1,19 @@
 """The plant's integrators, chosen by ``PlantSettings.method``.
 
 An integrator integrates the dynamic states over one hold. It is a class built per hold,
-``cls(rhs, jac, t0, y0, t1, settings)`` (``rhs(t, y)`` and ``jac(t, y)`` of the dynamic
-states, ``settings`` the :class:`ccdmpc.model.plant.PlantSettings`), with
+``cls(rhs, jac, t0, y0, t1, settings, compiled, workspace)``:
+
+* ``rhs(t, y)`` and ``jac(t, y)``: the right-hand side of the dynamic states and its dense
+  Jacobian, Python callables;
+* ``settings``: the :class:`ccdmpc.model.plant.PlantSettings`;
+* ``compiled``: the same right-hand side as a
+  :class:`~ccdmpc.model.compiled_rhs.CompiledRHS` (None when the model's is not compiled):
+  callable from Python (``compiled(t, y)``), and its kernel from compiled code
+  (:func:`ccdmpc.model.compiled_rhs.evaluate_compiled`);
+* ``workspace``: a dict the integrator may keep things in from hold to hold (one plant's,
+  used by one thread at a time).
+
+It has
 
 * ``run(sample_times) -> (ok, message, step_times, step_states, samples)``: the accepted
   steps in ``(t0, t1]`` (the last one at ``t1``) with their states, and the states at

@@ -7,7 +7,7 @@ applies them); the algebraic states are solved inside every right-hand-side eval
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -68,6 +68,20 @@ class HoldResult:
     step_states: np.ndarray | None = None  # dynamic states there, (k, n_dynamic)
 
 
+@dataclass
+class PlantState:
+    """What one plant carries from hold to hold (a run's; used by one thread at a time).
+
+    Attributes
+    ----------
+    integrator : dict
+        The integrator's own workspace (``"bdf"`` keeps its Newton-matrix factorization
+        plans there).
+    """
+
+    integrator: dict = field(default_factory=dict)
+
+
 class Plant:
     """Integrates a :class:`GraphModel` between controller calls.
 
@@ -87,6 +101,7 @@ class Plant:
         self.settings = settings or PlantSettings()
         self.compiled = compiled
         self.last_functions: HoldFunctions | None = None
+        self.state = PlantState()
 
     @classmethod
     def at_operating_point(cls, model: GraphModel, settings: PlantSettings | None,
@@ -115,7 +130,8 @@ class Plant:
         u = np.asarray(u, dtype=float)
         functions = HoldFunctions(model, u) if self.compiled else None
         self.last_functions = functions
-        if functions is not None and functions.s.supported:
+        supported = functions is not None and functions.s.supported
+        if supported:
             rhs, jac = functions.rhs, functions.jac
         else:
             def rhs(t, xd):
@@ -127,9 +143,12 @@ class Plant:
         if sample_times is not None:
             sample_times = np.asarray(sample_times, float)
         solver = None
+        y0 = np.asarray(x, float)[dyn]
         try:
+            compiled = functions.compiled_rhs(y0) if supported else None
             solver = integrator_class(self.settings.method)(
-                rhs, jac, t0, np.asarray(x, float)[dyn], t1, self.settings)
+                rhs, jac, t0, y0, t1, self.settings, compiled=compiled,
+                workspace=self.state.integrator)
             ok, message, step_times, step_states, samples = solver.run(sample_times)
         except (AlgebraicSolveError, FloatingPointError, np.linalg.LinAlgError) as exc:
             n_rhs, n_jac = (0, 0) if solver is None else (solver.nfev, solver.njev)
@@ -142,7 +161,7 @@ class Plant:
         if not np.all(np.isfinite(xd)):
             return HoldResult(False, np.asarray(x, float), "non-finite state", n_rhs, n_jac)
         try:
-            if functions is not None and functions.s.supported:
+            if supported:
                 functions.rhs(t1, xd)
                 full = functions.z[: model.n_states].copy()
                 functions.finish()

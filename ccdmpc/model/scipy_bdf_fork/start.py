@@ -60,6 +60,7 @@ class BDFStart:
     Same calls in the same order on the same numbers as
     :class:`ccdmpc.model.bdf.CompiledBDF`, so the same start
     (``tests/test_compiled_plant.py``); ``nfev`` / ``njev`` / ``nlu`` count as scipy's do.
+    ``bare_rhs`` is the right-hand side as given, which a compiled loop calls itself.
     """
 
     TOO_SMALL_STEP = BDF.TOO_SMALL_STEP
@@ -84,7 +85,7 @@ class BDFStart:
         self.t, self.t_bound, self.y, self.n = t0, t_bound, y, y.size
         self.rtol, self.max_step = rtol, max_step
         self.nfev = self.njev = self.nlu = 0
-        self._rhs, self._jac = rhs, jac
+        self.bare_rhs, self._jac = rhs, jac
         direction = np.sign(t_bound - t0) if t_bound != t0 else 1
         f = self.fun(t0, y)
         self.h_abs = select_initial_step(self.fun, t0, y, t_bound, max_step, f, direction,
@@ -102,7 +103,7 @@ class BDFStart:
     def fun(self, t: float, y: np.ndarray) -> np.ndarray:
         """The right-hand side as scipy's solver calls it (counted)."""
         self.nfev += 1
-        return np.asarray(self._rhs(t, y), dtype=float)
+        return np.asarray(self.bare_rhs(t, y), dtype=float)
 
     def jac(self, t: float, y: np.ndarray) -> np.ndarray:
         """The Jacobian as scipy's solver calls it (counted)."""

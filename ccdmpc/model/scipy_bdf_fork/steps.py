@@ -75,7 +75,7 @@ OK, TOO_SMALL_STEP, TOO_MANY_STEPS = 0, 1, 2
 
 @numba.njit(cache=True)
 def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts,
-                  kernel_parts, use_kernel):
+                  kernel, use_kernel):
     """``solve_bdf_system``: (converged, iterations, y, d); ``counts[0]`` counts rhs."""
     n = y_predict.size
     y = y_predict.copy()
@@ -84,7 +84,7 @@ def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol,
     converged = False
     k = 0
     for k in range(NEWTON_MAXITER):
-        f = call_rhs(t_new, y, kernel_parts, use_kernel)
+        f = call_rhs(t_new, y, kernel, use_kernel)
         counts[0] += 1
         code, dy_norm = newton_iteration(lu_ints, lu_vals, f, c, psi, d, y, scale,
                                           newton_tol, dy_norm_old, k, dy)
@@ -100,13 +100,14 @@ def _solve_system(t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol,
 @numba.njit(cache=True)
 def step_hold(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alpha, gamma,
               error_const, max_step, newton_tol, sample_times, samples, step_times,
-              step_states, counts, kernel_parts, use_kernel, plans):
+              step_states, counts, kernel, use_kernel, plans):
     """Steps from ``t`` to ``t_bound`` (forwards); returns (code, steps taken).
 
     ``counts`` = [rhs, jacobians, LU factorizations]; ``step_times`` / ``step_states``
     are filled row by row (sized for the maximum number of steps: more is a failure).
     ``plans`` are the Newton matrix's factorization plans (:mod:`ccdmpc.model.lu_plans`),
-    kept between holds.
+    kept between holds; ``kernel`` is the hold's compiled right-hand side, evaluated in
+    the loop when ``use_kernel`` (:func:`ccdmpc.model.bdf_callbacks.call_rhs`).
     """
     n = y.size
     set_pattern(J, plans)
@@ -161,7 +162,7 @@ def step_hold(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alph
                     have_lu = True
                 converged, n_iter, y_new, d = _solve_system(
                     t_new, y_predict, c, psi, lu_ints, lu_vals, scale, newton_tol, dy, counts,
-                    kernel_parts, use_kernel)
+                    kernel, use_kernel)
                 if not converged:
                     if current_jac:
                         break
