@@ -62,6 +62,7 @@ nav:
   - API reference:
       - ccdmpc.graph: api/graph.md
       - ccdmpc.model: api/model.md
+      - ccdmpc.integrate: api/integrate.md
       - ccdmpc.linearization: api/linearization.md
       - ccdmpc.mpc: api/mpc.md
       - ccdmpc.closedloop: api/closedloop.md

@@ -126,7 +126,7 @@ def bench_plant_accuracy(until_s: float) -> dict:
     deviation from it over the replay, and its cost.
     """
     from ccdmpc.closedloop import ClosedLoopSettings, DriveCycle, run_closed_loop
-    from ccdmpc.model.plant import Plant, PlantSettings
+    from ccdmpc.integrate.plant import Plant, PlantSettings
     from ccdmpc.mpc import MPCSettings
     from ccdmpc.study.evaluate import problem_model
     from ccdmpc_problems.hev import BASE_DESIGN
@@ -364,12 +364,13 @@ PROFILE_NOTES = [
     "  right-hand sides, about 1,800 Jacobians, 25k LU factorizations). Each hold's start",
     "  (scipy's first right-hand side, `select_initial_step`, first Jacobian, the first",
     "  factorization at the new input) about 0.22 ms, 0.3 s a cycle; the compiled step loop",
-    "  (`ccdmpc/model/scipy_bdf_fork/steps.py`, `_step_impl` line by line) 1.8 s. The problem's",
-    "  nonlinear parameters are compiled into the loop (`ccdmpc/model/compiled_parameters.py`:",
+    "  (`ccdmpc/integrate/scipy_bdf_fork/steps.py`, `_step_impl` line by line) 1.8 s. The",
+    "  problem's nonlinear parameters are compiled into the loop",
+    "  (`ccdmpc/model/compiled_parameters.py`:",
     "  one generated C-callable function per model, called through its address), so a",
     "  right-hand side leaves compiled code only at a new input's first factorization; the",
     "  Jacobian (about 40 us) still calls back into Python for the parameters' gradients.",
-    "  The LU of the Newton matrix takes about 10 us: `ccdmpc/model/lu_plans.py` reuses",
+    "  The LU of the Newton matrix takes about 10 us: `ccdmpc/integrate/lu_plans.py` reuses",
     "  the symbolic elimination of earlier factorizations with the same pattern and pivots",
     "  (same factors bit for bit; the dense-scanning elimination took 22 us, 16 of them",
     "  scanning). The step count is the",

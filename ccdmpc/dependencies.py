@@ -3,7 +3,7 @@ that ccdmpc uses.
 
 Two modules go past a library's public API:
 
-* :mod:`ccdmpc.model.scipy_bdf_fork` (scipy's BDF step, compiled) imports the constants of
+* :mod:`ccdmpc.integrate.scipy_bdf_fork` (scipy's BDF step, compiled) imports the constants of
   ``scipy.integrate._ivp.bdf`` and ``EPS`` and ``select_initial_step`` of
   ``scipy.integrate._ivp.common``, and mirrors ``BDF.__init__``, ``BDF._step_impl``,
   ``solve_bdf_system``, ``compute_R``, ``change_D`` and ``BdfDenseOutput``;
@@ -65,7 +65,7 @@ class Expected:
 
 
 _BDF, _COMMON = "scipy.integrate._ivp.bdf", "scipy.integrate._ivp.common"
-#: What :mod:`ccdmpc.model.scipy_bdf_fork` relies on.
+#: What :mod:`ccdmpc.integrate.scipy_bdf_fork` relies on.
 SCIPY_BDF = (
     Expected(_BDF, "MAX_ORDER", 5),
     Expected(_BDF, "NEWTON_MAXITER", 4),
@@ -173,8 +173,8 @@ def check(package: str, user: str, expected: tuple[Expected, ...]) -> None:
 
 
 def check_scipy_bdf() -> None:
-    """The check of :mod:`ccdmpc.model.scipy_bdf_fork` (:data:`SCIPY_BDF`)."""
-    check("scipy", "ccdmpc.model.scipy_bdf_fork", SCIPY_BDF)
+    """The check of :mod:`ccdmpc.integrate.scipy_bdf_fork` (:data:`SCIPY_BDF`)."""
+    check("scipy", "ccdmpc.integrate.scipy_bdf_fork", SCIPY_BDF)
 
 
 def check_cvxpy_lean() -> None:

@@ -242,7 +242,7 @@ def short_loop():
     default 1e-5 the audit's residual is about 1e-4 of the energy dissipated: the
     integrator's own error on the thermal energies c T)."""
     from ccdmpc.closedloop import ClosedLoopSettings, DriveCycle, run_closed_loop
-    from ccdmpc.model.plant import PlantSettings
+    from ccdmpc.integrate.plant import PlantSettings
     from ccdmpc.mpc import MPCSettings
     from ccdmpc.study.evaluate import problem_model
 

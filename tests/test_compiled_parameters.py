@@ -23,10 +23,10 @@ import pytest
 import ccdmpc.model.hold_functions as hold_functions
 import ccdmpc.model.hold_structure as hold_structure
 from ccdmpc.graph.nonlinear import SmoothTable
+from ccdmpc.integrate.plant import Plant
 from ccdmpc.model import build_model
 from ccdmpc.model.compiled_parameters import compile_parameters, evaluate_point
 from ccdmpc.model.hold_functions import HoldFunctions
-from ccdmpc.model.plant import Plant
 from ccdmpc_problems.hev.system import build_system
 from tests.conftest import hev_start
 

@@ -20,11 +20,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ccdmpc.graph.nonlinear import SmoothTable, offset_sigmoid, offset_sigmoid_derivative
+from ccdmpc.integrate.bdf import BDFStart, CompiledBDF, LapackBDF
+from ccdmpc.integrate.bdf_steps import run_steps
+from ccdmpc.integrate.plant import Plant
 from ccdmpc.model import build_model
-from ccdmpc.model.bdf import BDFStart, CompiledBDF, LapackBDF
-from ccdmpc.model.bdf_steps import run_steps
 from ccdmpc.model.hold_functions import HoldFunctions
-from ccdmpc.model.plant import Plant
 from tests.conftest import central_difference, hev_start
 
 
@@ -172,7 +172,8 @@ def test_vectorized_parameter_helpers_equal_their_scalar_calls(rng):
 
 
 def test_sparse_newton_factorization_solves_like_lapack(points, rng):
-    from ccdmpc.model.sparse_lu import factor_newton_matrix, solve_factored
+    from ccdmpc.integrate.lu_plans import factor_newton_matrix
+    from ccdmpc.model.sparse_lu import solve_factored
 
     model, u, xs, states = points
     functions = HoldFunctions(model, u)

@@ -63,7 +63,7 @@ CHANGES = [
 ]
 CHECKS = {"scipy": check_scipy_bdf, "cvxpy": check_cvxpy_lean}
 #: The module that checks at import, and the package it checks.
-GUARDED = {"scipy": "ccdmpc.model.scipy_bdf_fork", "cvxpy": "ccdmpc.mpc.lean"}
+GUARDED = {"scipy": "ccdmpc.integrate.scipy_bdf_fork", "cvxpy": "ccdmpc.mpc.lean"}
 
 
 def test_the_installed_versions_pass():

@@ -12,9 +12,9 @@ import pytest
 
 from ccdmpc.closedloop import DriveCycle, run_closed_loop
 from ccdmpc.closedloop.energy_audit import EnergyAudit
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.model import build_model
 from ccdmpc.model.energy import EnergyAccounting, stored_energy
-from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc import MPCSettings
 from ccdmpc.study.evaluate import problem_model
 from ccdmpc_problems.hev import nonlinear as hev_nl

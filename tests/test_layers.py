@@ -6,16 +6,18 @@ packages on one floor do not import each other)::
 
     graph, objectives, design, problem, dependencies
     model
-    linearization
+    linearization, integrate
     mpc
     closedloop
     study
     results
     cli
 
-``problem`` is ccdmpc/problem.py, the problem contract; ``dependencies`` is
-ccdmpc/dependencies.py, the tested versions of scipy and cvxpy and the checks of their
-private parts. Imports are read with :mod:`ast`, lazy ones (inside functions) included.
+``integrate`` is the plant and its integrators, beside the linearization: both build on the
+model, neither on the other. ``problem`` is ccdmpc/problem.py, the problem contract;
+``dependencies`` is ccdmpc/dependencies.py, the tested versions of scipy and cvxpy and the
+checks of their private parts. Imports are read with :mod:`ast`, lazy ones (inside
+functions) included.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ PACKAGE = ROOT / "ccdmpc"
 LAYERS = (
     ("graph", "objectives", "design", "problem", "dependencies"),
     ("model",),
-    ("linearization",),
+    ("linearization", "integrate"),
     ("mpc",),
     ("closedloop",),
     ("study",),
@@ -203,6 +205,10 @@ def test_no_import_cycle_between_packages_or_modules():
      "study (floor 6) may not import results (floor 7)"),
     ("ccdmpc.design.space", "import ccdmpc.objectives.settings\n",
      "design (floor 1) may not import objectives (floor 1)"),
+    ("ccdmpc.model.hold_functions", "from ccdmpc.integrate.plant import Plant\n",
+     "model (floor 2) may not import integrate (floor 3)"),
+    ("ccdmpc.linearization.linearize", "from ccdmpc.integrate import plant\n",
+     "linearization (floor 3) may not import integrate (floor 3)"),
     ("ccdmpc.study.worker", "from ccdmpc.closedloop.record import _jsonable\n",
      "imports the private ccdmpc.closedloop.record._jsonable"),
     ("ccdmpc.study.tables", "from ccdmpc.study import evaluate\nevaluate._composed('x')\n",

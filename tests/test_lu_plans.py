@@ -11,12 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ccdmpc.model.bdf as bdf
+import ccdmpc.integrate.bdf as bdf
+from ccdmpc.integrate.lu_plans import factor_newton_matrix, factor_planned, new_plans, set_pattern
+from ccdmpc.integrate.plant import Plant
 from ccdmpc.model import build_model
 from ccdmpc.model.hold_functions import HoldFunctions
-from ccdmpc.model.lu_plans import factor_planned, new_plans, set_pattern
-from ccdmpc.model.plant import Plant
-from ccdmpc.model.sparse_lu import factor_newton_matrix
 from ccdmpc_problems.hev.system import build_system
 from tests.conftest import hev_start
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from ccdmpc.closedloop import DriveCycle, run_closed_loop
+from ccdmpc.integrate.plant import Plant
 from ccdmpc.linearization import linearize
 from ccdmpc.model import build_model
-from ccdmpc.model.plant import Plant
 from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
 from ccdmpc.mpc.backends import make_controller
 from ccdmpc.mpc.problem import MPCPlan

@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ccdmpc.integrate.plant import Plant
 from ccdmpc.linearization import linearize
 from ccdmpc.model import build_model
-from ccdmpc.model.plant import Plant
 from ccdmpc.mpc import MPCSettings, choose_model_reduction, make_controller
 from ccdmpc.mpc.spec import PriceFeedback
 from ccdmpc.study.evaluate import problem_model

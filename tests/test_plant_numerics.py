@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from ccdmpc.model.plant import Plant, PlantSettings
+from ccdmpc.integrate.plant import Plant, PlantSettings
 from ccdmpc.model.quasi_steady import (
     choose_quasi_steady,
     constant_parameter_vertices,
@@ -131,7 +131,7 @@ def test_compiled_residual_pass_matches_numpy_oracle_and_vectorized_path(operati
 def test_lapack_bdf_takes_the_same_steps_as_scipy_bdf(operating_point):
     from scipy.integrate import solve_ivp
 
-    from ccdmpc.model.bdf import LapackBDF
+    from ccdmpc.integrate.bdf import LapackBDF
 
     model, x, u, xs = operating_point
     u = u.copy()

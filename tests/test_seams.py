@@ -8,9 +8,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ccdmpc.closedloop import DriveCycle, run_closed_loop
+from ccdmpc.integrate.integrators import INTEGRATORS, register_integrator
+from ccdmpc.integrate.plant import Plant, PlantSettings
 from ccdmpc.model import build_model
-from ccdmpc.model.integrators import INTEGRATORS, register_integrator
-from ccdmpc.model.plant import Plant, PlantSettings
 from ccdmpc.mpc import MPCSettings, make_controller, register_backend
 from ccdmpc.mpc.backends import BACKENDS
 from ccdmpc_problems.toys import battery_bus

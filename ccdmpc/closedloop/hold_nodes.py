@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ccdmpc.model.plant import HoldResult, Plant
+from ccdmpc.integrate.plant import HoldResult, Plant
 
 #: The interior node of a panel must lie in the middle third of it (else: two
 #: trapezoids), where every weight is >= 0: a positive integrand keeps a positive integral.

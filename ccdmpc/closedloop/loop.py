@@ -23,10 +23,10 @@ from ccdmpc.closedloop.hold_nodes import measure_hold
 from ccdmpc.closedloop.prediction_check import PredictionCheck
 from ccdmpc.closedloop.record import ClosedLoopResult
 from ccdmpc.closedloop.setup import LoopSetup, set_up
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.linearization.linearize import linearize
 from ccdmpc.model.energy import EnergyAccounting
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
-from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
 from ccdmpc.objectives import ObjectiveAccumulator, ObjectiveSettings, RunData, objective_metrics

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ccdmpc.integrate.plant import Plant, PlantSettings
 from ccdmpc.linearization.linearize import LinearModel, linearize
 from ccdmpc.model.graph_model import GraphModel
-from ccdmpc.model.plant import Plant, PlantSettings
 from ccdmpc.mpc.backends import Controller, make_controller
 from ccdmpc.mpc.reduction import choose_model_reduction, choose_time_scale_reduction
 from ccdmpc.mpc.settings import MPCSettings

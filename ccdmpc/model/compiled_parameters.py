@@ -4,7 +4,7 @@ Every right-hand side needs the problem's nonlinear edge parameters and capacita
 that point. As Python (:func:`ccdmpc.model.hold_structure._generated_parameters`) they cost
 about 3 us a call plus the way out of the compiled step loop and back; here they are one
 C-callable function, generated per model with the argument indices as literals, which the
-step loop (:mod:`ccdmpc.model.bdf_callbacks`) and the energy audit's batch call through its
+step loop (:mod:`ccdmpc.integrate.bdf_callbacks`) and the energy audit's batch call through its
 address (:func:`call_parameters`).
 
 The problem's functions stay plain Python (they run as Python everywhere else); numba

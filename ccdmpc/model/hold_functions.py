@@ -1,6 +1,6 @@
 """The plant's right-hand side and Jacobian for one held input, through compiled kernels.
 
-:class:`HoldFunctions` is what :class:`ccdmpc.model.plant.Plant` hands its integrator for one
+:class:`HoldFunctions` is what :class:`ccdmpc.integrate.plant.Plant` hands its integrator for one
 hold (:meth:`HoldFunctions.rhs` and :meth:`HoldFunctions.jac`, and the same right-hand
 side for compiled code, :meth:`HoldFunctions.compiled_rhs`): everything that depends on the
 input alone (input-only edge parameters, the factorization of the algebraic Jacobian) is

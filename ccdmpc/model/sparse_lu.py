@@ -1,13 +1,18 @@
-"""LU factorization of BDF's Newton matrix ``I - c J`` that skips structural zeros (numba).
+"""LU factorization that skips structural zeros, with ``getrf``'s pivots (numba).
 
-The plant's eliminated Jacobian is sparse (296 nonzeros of 89 x 89 for the vehicle, its LU
-about 900), and BDF factorizes ``I - c J`` whenever the step size or order changes (some
-twenty times a hold). Dense LAPACK ``getrf`` does not use the sparsity; this kernel runs
-the same partial-pivoting elimination (the pivot of each column is the first entry of
-largest magnitude, as ``getrf`` chooses) on a dense work array but updates only the
-nonzeros of each pivot row, and keeps the factors' nonzeros row by row, so a solve costs
-about the factors' nonzeros instead of ``n^2``. :mod:`ccdmpc.model.lu_plans` runs the same
-elimination without the scans, from the structure of earlier ones (the same factors).
+The plant's matrices are sparse: the algebraic block of its Jacobian, and BDF's Newton
+matrix ``I - c J`` (296 nonzeros of 89 x 89 for the vehicle, its LU about 900), which BDF
+factorizes whenever the step size or order changes (some twenty times a hold). Dense
+LAPACK ``getrf`` does not use the sparsity; :func:`factor_in_place` runs the same
+partial-pivoting elimination (the pivot of each column is the first entry of largest
+magnitude, as ``getrf`` chooses) on a dense work array but updates only the nonzeros of
+each pivot row, and :func:`pack_factors` keeps the factors' nonzeros row by row, so a solve
+(:func:`solve_factored`) costs about the factors' nonzeros instead of ``n^2``.
+
+The model's compiled kernels factorize the algebraic block with it
+(:mod:`ccdmpc.model.compiled`); the integrator factorizes the Newton matrix with it, and
+runs the same elimination without the scans, from the structure of earlier ones
+(:mod:`ccdmpc.integrate.lu_plans`: the same factors).
 
 Storage: ``ints = [piv (n) | l_ptr (n + 1) | u_ptr (n + 1) | l_idx (n^2) | u_idx (n^2)]``
 and ``vals = [l_val (n^2) | u_val (n^2) | diagonal (n)]``.
@@ -17,27 +22,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-
-
-@numba.njit(cache=True, nogil=True)
-def factor_newton_matrix(J, c):
-    """``(ints, vals)``: the factors of ``I - c J`` (see the module text)."""
-    n = J.shape[0]
-    W = np.empty((n, n))
-    newton_matrix_into(J, c, W)
-    piv = np.empty(n, dtype=np.int64)
-    factor_in_place(W, piv)
-    return pack_factors(W, piv)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def newton_matrix_into(J, c, W):
-    """``W = I - c J``."""
-    n = J.shape[0]
-    for i in range(n):
-        for j in range(n):
-            W[i, j] = -c * J[i, j]
-        W[i, i] += 1.0
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -137,7 +121,7 @@ def pack_factors(W, piv):
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def solve_factored(ints, vals, b):
-    """Solve ``(I - c J) x = b`` in place with :func:`factor_newton_matrix`'s factors."""
+    """Solve ``A x = b`` in place with the factors of ``A`` (:func:`pack_factors`)."""
     n = b.size
     for i in range(n):
         p = ints[i]

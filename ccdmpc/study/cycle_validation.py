@@ -31,7 +31,7 @@ from pathlib import Path
 from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
 from ccdmpc.closedloop.record import jsonable
-from ccdmpc.model.plant import PlantSettings
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.objectives.settings import ObjectiveSettings
 from ccdmpc.study.cycle_validation_manifest import CycleValidationManifest

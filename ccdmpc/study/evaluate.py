@@ -10,8 +10,8 @@ from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings, run_closed_loop
 from ccdmpc.closedloop.record import ClosedLoopResult
 from ccdmpc.graph.composed import ComposedGraph
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.model.graph_model import GraphModel
-from ccdmpc.model.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
 from ccdmpc.objectives.settings import ObjectiveSettings

@@ -28,7 +28,7 @@ from typing import Any
 
 from ccdmpc.closedloop.cycle import CycleError, DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
-from ccdmpc.model.plant import PlantSettings
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.objectives.settings import MODULE_KEY, ObjectiveSettings
 from ccdmpc.problem import VehicleLimits, get_problem

@@ -176,7 +176,7 @@ def evaluate_run(problem: str, cycle: str, run: Run, trajectories: Path | None =
     """One run's kept figures (:data:`KEPT`), its settings and the evaluation version;
     with ``trajectories``, its states and inputs at the hold boundaries go there (npz)."""
     from ccdmpc.closedloop.cycle import DriveCycle
-    from ccdmpc.model.plant import PlantSettings
+    from ccdmpc.integrate.plant import PlantSettings
     from ccdmpc.mpc.settings import MPCSettings
     from ccdmpc.study.evaluate import evaluate_design
     from ccdmpc.study.versions import EVALUATION_VERSION

@@ -53,7 +53,7 @@ from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.closedloop.loop import ClosedLoopSettings
 from ccdmpc.design.problem import ALGORITHMS
 from ccdmpc.design.space import ChoiceVariable, RealVariable
-from ccdmpc.model.plant import PlantSettings
+from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.objectives import ObjectiveSettings, minimizable_metrics
 from ccdmpc.study.cycle_set import CycleSet

@@ -4,8 +4,8 @@
 compiled code (:func:`ccdmpc.model.compiled_rhs.evaluate_compiled`) when the loop was given
 one, or else leaves compiled code (``numba.objmode``, about 1 us a call) for the Python
 right-hand side; :func:`call_jac` always leaves it. The Python callables are per thread
-(:data:`CALLBACKS`, set by :func:`ccdmpc.model.bdf_steps.run_steps` around one run of
-:func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold`).
+(:data:`CALLBACKS`, set by :func:`ccdmpc.integrate.bdf_steps.run_steps` around one run of
+:func:`ccdmpc.integrate.scipy_bdf_fork.steps.step_hold`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from ccdmpc.model.compiled_rhs import evaluate_compiled
 
 #: What the compiled loop calls back, per thread (set by
-#: :func:`ccdmpc.model.bdf_steps.run_steps` around one run): ``callbacks`` = the Python
+#: :func:`ccdmpc.integrate.bdf_steps.run_steps` around one run): ``callbacks`` = the Python
 #: right-hand side and the Jacobian.
 CALLBACKS = threading.local()
 

@@ -54,11 +54,11 @@ class BDFStart:
     """The state scipy's ``BDF.__init__`` leaves for a dense callable Jacobian - the first
     right-hand side, ``select_initial_step`` (scipy's own function), the first Jacobian,
     the differences array and the constants - without the solver object around it: what
-    :func:`~ccdmpc.model.scipy_bdf_fork.steps.step_hold` starts from, for a fraction of
+    :func:`~ccdmpc.integrate.scipy_bdf_fork.steps.step_hold` starts from, for a fraction of
     the cost.
 
     Same calls in the same order on the same numbers as
-    :class:`ccdmpc.model.bdf.CompiledBDF`, so the same start
+    :class:`ccdmpc.integrate.bdf.CompiledBDF`, so the same start
     (``tests/test_compiled_plant.py``); ``nfev`` / ``njev`` / ``nlu`` count as scipy's do.
     ``bare_rhs`` is the right-hand side as given, which a compiled loop calls itself.
     """

@@ -1,7 +1,7 @@
 """BDF's Newton-matrix factorizations with their structure reused (numba).
 
-:func:`ccdmpc.model.sparse_lu.factor_newton_matrix` scans its dense work array for each
-column's pivot and for the nonzeros of each pivot row and column: about 16 of its 22 us
+:func:`factor_newton_matrix` scans its dense work array for each column's pivot and for
+the nonzeros of each pivot row and column: about 16 of its 22 us
 for the vehicle (89 x 89, 278 nonzeros, 755 after fill-in), the arithmetic being a few
 thousand flops. A **plan** is the symbolic elimination of one nonzero pattern of ``J``
 under one pivot sequence: per step, the rows that may hold the pivot and the pivot
@@ -24,14 +24,36 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ccdmpc.model.sparse_lu import eliminate_from, newton_matrix_into, pack_factors, swap_rows
+from ccdmpc.model.sparse_lu import eliminate_from, factor_in_place, pack_factors, swap_rows
 
-#: Plans kept per model (pattern x pivot sequence).
+#: Plans kept per plant (pattern x pivot sequence).
 SLOTS = 32
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def newton_matrix_into(J, c, W):
+    """``W = I - c J``."""
+    n = J.shape[0]
+    for i in range(n):
+        for j in range(n):
+            W[i, j] = -c * J[i, j]
+        W[i, i] += 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def factor_newton_matrix(J, c):
+    """``(ints, vals)``: the factors of ``I - c J`` by the dense elimination, scanning for
+    every pivot and nonzero (:func:`ccdmpc.model.sparse_lu.factor_in_place`)."""
+    n = J.shape[0]
+    W = np.empty((n, n))
+    newton_matrix_into(J, c, W)
+    piv = np.empty(n, dtype=np.int64)
+    factor_in_place(W, piv)
+    return pack_factors(W, piv)
+
+
 class Plans(NamedTuple):
-    """The plans kept for one model (and thread), with the current ``J``'s pattern.
+    """The plans kept for one plant, with the current ``J``'s pattern.
 
     Per slot: the pattern's hash and entries, the pivot sequence, when it was last used
     (0: empty) and a pattern id shared by the plans of one pattern; per step of a slot

@@ -1,8 +1,16 @@
 """The nonlinear plant: dynamic states integrated by the integrator ``PlantSettings.method``
-names (:mod:`ccdmpc.model.integrators`; default scipy's BDF, compiled).
+names (:mod:`ccdmpc.integrate.integrators`; default scipy's BDF, compiled).
 
 Inputs are held constant over each call of :meth:`Plant.hold` (zero-order hold, as an MPC
 applies them); the algebraic states are solved inside every right-hand-side evaluation.
+
+The plant lives in the integrator's package, not in :mod:`ccdmpc.model`: it is where a
+model meets an integrator. Per hold it builds the model's right-hand side
+(:class:`~ccdmpc.model.hold_functions.HoldFunctions`, and the same for compiled code,
+:class:`~ccdmpc.model.compiled_rhs.CompiledRHS`), picks the integrator from the registry and
+hands it both, with the state it carries from hold to hold (:class:`PlantState`). The model
+knows nothing of integrators (it sits on the floor below), and the closed loop reaches the
+integrators only through the plant.
 """
 
 from __future__ import annotations
@@ -11,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ccdmpc.integrate.integrators import check_integrator, integrator_class
 from ccdmpc.model.graph_model import AlgebraicSolveError, GraphModel
 from ccdmpc.model.hold_functions import HoldFunctions
-from ccdmpc.model.integrators import check_integrator, integrator_class
 from ccdmpc.model.quasi_steady import choose_quasi_steady
 
 
@@ -35,7 +43,7 @@ class PlantSettings:
         slower eigenvalue within 1 % (:mod:`ccdmpc.model.quasi_steady`). ``None`` keeps the
         full model (the paper's plant).
     method : str
-        The integrator (:mod:`ccdmpc.model.integrators`): ``"bdf"`` (default, scipy's BDF
+        The integrator (:mod:`ccdmpc.integrate.integrators`): ``"bdf"`` (default, scipy's BDF
         with compiled steps) or a registered one.
     """
 

@@ -3,8 +3,8 @@
 A plant hold takes tens of BDF steps (the electrical transients that an input jump excites
 limit the step size; docs/decisions.md, "Plant integration").
 :class:`BDFIntegrator` starts each hold as scipy's ``BDF.__init__`` does
-(:class:`ccdmpc.model.scipy_bdf_fork.BDFStart`: initial step, first Jacobian, differences
-array, constants); :func:`ccdmpc.model.bdf_steps.run_steps` then takes scipy's steps (the
+(:class:`ccdmpc.integrate.scipy_bdf_fork.BDFStart`: initial step, first Jacobian, differences
+array, constants); :func:`ccdmpc.integrate.bdf_steps.run_steps` then takes scipy's steps (the
 fork's ``_step_impl`` control flow line by line) in one compiled loop that calls back only
 for the right-hand side and the Jacobian.
 
@@ -18,10 +18,10 @@ import numpy as np
 from scipy.integrate import BDF
 from scipy.linalg import lapack
 
-from ccdmpc.model.bdf_steps import run_steps
+from ccdmpc.integrate.bdf_steps import run_steps
+from ccdmpc.integrate.lu_plans import new_plans
+from ccdmpc.integrate.scipy_bdf_fork import BDFStart
 from ccdmpc.model.compiled_rhs import CompiledRHS
-from ccdmpc.model.lu_plans import new_plans
-from ccdmpc.model.scipy_bdf_fork import BDFStart
 
 _getrf, _getrs = lapack.dgetrf, lapack.dgetrs
 
@@ -50,7 +50,7 @@ class LapackBDF(BDF):
 
 
 class CompiledBDF(LapackBDF):
-    """:class:`LapackBDF` as the start of :func:`ccdmpc.model.bdf_steps.run_steps`.
+    """:class:`LapackBDF` as the start of :func:`ccdmpc.integrate.bdf_steps.run_steps`.
 
     ``rhs`` (optional, ``bare_rhs``) is the bare right-hand side the compiled loop calls,
     without scipy's wrappers; ``nfev`` still counts every call. ``step()`` remains scipy's
@@ -64,8 +64,8 @@ class CompiledBDF(LapackBDF):
 
 class BDFIntegrator:
     """The plant's default integrator (``PlantSettings.method = "bdf"``): scipy's BDF start
-    (:class:`BDFStart`) over one hold, stepped by :func:`ccdmpc.model.bdf_steps.run_steps`
-    (interface: :mod:`ccdmpc.model.integrators`).
+    (:class:`BDFStart`) over one hold, stepped by :func:`ccdmpc.integrate.bdf_steps.run_steps`
+    (interface: :mod:`ccdmpc.integrate.integrators`).
 
     The hold's compiled right-hand side, when given, runs inside the compiled loop; the
     Newton matrix's factorization plans are kept in ``workspace`` from hold to hold.

@@ -5,7 +5,7 @@ An integrator integrates the dynamic states over one hold. It is a class built p
 
 * ``rhs(t, y)`` and ``jac(t, y)``: the right-hand side of the dynamic states and its dense
   Jacobian, Python callables;
-* ``settings``: the :class:`ccdmpc.model.plant.PlantSettings`;
+* ``settings``: the :class:`ccdmpc.integrate.plant.PlantSettings`;
 * ``compiled``: the same right-hand side as a
   :class:`~ccdmpc.model.compiled_rhs.CompiledRHS` (None when the model's is not compiled):
   callable from Python (``compiled(t, y)``), and its kernel from compiled code
@@ -22,8 +22,8 @@ It has
 
 An exception from ``rhs`` (e.g. an algebraic solve that fails) may escape ``run``: the
 plant reports it as a failed hold. Built in: ``"bdf"``, scipy's BDF with its
-steps compiled (:class:`ccdmpc.model.bdf.BDFIntegrator`: scipy's start of a hold and
-its steps in ccdmpc's fork, :mod:`ccdmpc.model.scipy_bdf_fork`; the default).
+steps compiled (:class:`ccdmpc.integrate.bdf.BDFIntegrator`: scipy's start of a hold and
+its steps in ccdmpc's fork, :mod:`ccdmpc.integrate.scipy_bdf_fork`; the default).
 
 Adding an integrator: write its class in its own module and add one line to
 :data:`INTEGRATORS` (or call :func:`register_integrator` from outside the package).
@@ -35,7 +35,7 @@ from importlib import import_module
 
 #: name -> the integrator class or its "module:attribute"
 INTEGRATORS: dict[str, str | type] = {
-    "bdf": "ccdmpc.model.bdf:BDFIntegrator",
+    "bdf": "ccdmpc.integrate.bdf:BDFIntegrator",
 }
 
 

@@ -38,14 +38,14 @@
 (step-size and order selection, Newton iterations, Jacobian and LU reuse, the error
 estimate, the dense output at the sample times) as one numba function, with
 ``solve_bdf_system`` as :func:`_solve_system`. It calls back into ccdmpc for the
-right-hand side and the Jacobian (:mod:`ccdmpc.model.bdf_callbacks`) and factorizes the
-Newton matrix by :mod:`ccdmpc.model.lu_plans`; :func:`ccdmpc.model.bdf_steps.run_steps`
-runs it from a :class:`~ccdmpc.model.scipy_bdf_fork.start.BDFStart`.
+right-hand side and the Jacobian (:mod:`ccdmpc.integrate.bdf_callbacks`) and factorizes the
+Newton matrix by :mod:`ccdmpc.integrate.lu_plans`; :func:`ccdmpc.integrate.bdf_steps.run_steps`
+runs it from a :class:`~ccdmpc.integrate.scipy_bdf_fork.start.BDFStart`.
 
 Run as Python around the same kernels, this loop cost some 5 to 8 us a step, about 10 % of
 a hold; compiled, the steps, states and counts came out bit-identical over the 120 holds
 compared. Against scipy's own BDF the results agree to rounding, since the
-kernels (:mod:`ccdmpc.model.scipy_bdf_fork.kernels`) sum in another order than BLAS
+kernels (:mod:`ccdmpc.integrate.scipy_bdf_fork.kernels`) sum in another order than BLAS
 (``tests/test_compiled_plant.py``).
 """
 
@@ -55,9 +55,9 @@ import numba
 import numpy as np
 from scipy.integrate._ivp.bdf import MAX_FACTOR, MIN_FACTOR, NEWTON_MAXITER
 
-from ccdmpc.model.bdf_callbacks import call_jac, call_rhs
-from ccdmpc.model.lu_plans import factor_planned, set_pattern
-from ccdmpc.model.scipy_bdf_fork.kernels import (
+from ccdmpc.integrate.bdf_callbacks import call_jac, call_rhs
+from ccdmpc.integrate.lu_plans import factor_planned, set_pattern
+from ccdmpc.integrate.scipy_bdf_fork.kernels import (
     CONVERGED,
     DIVERGED,
     NOT_FINITE,
@@ -105,9 +105,9 @@ def step_hold(t, t_bound, y, D, h_abs, order, n_equal_steps, J, rtol, atol, alph
 
     ``counts`` = [rhs, jacobians, LU factorizations]; ``step_times`` / ``step_states``
     are filled row by row (sized for the maximum number of steps: more is a failure).
-    ``plans`` are the Newton matrix's factorization plans (:mod:`ccdmpc.model.lu_plans`),
+    ``plans`` are the Newton matrix's factorization plans (:mod:`ccdmpc.integrate.lu_plans`),
     kept between holds; ``kernel`` is the hold's compiled right-hand side, evaluated in
-    the loop when ``use_kernel`` (:func:`ccdmpc.model.bdf_callbacks.call_rhs`).
+    the loop when ``use_kernel`` (:func:`ccdmpc.integrate.bdf_callbacks.call_rhs`).
     """
     n = y.size
     set_pattern(J, plans)

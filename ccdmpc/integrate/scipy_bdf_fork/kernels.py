@@ -34,7 +34,7 @@
 
 """The numba kernels of scipy's BDF step: scipy 1.17's ``_step_impl``,
 ``solve_bdf_system``, ``compute_R``, ``change_D`` and ``BdfDenseOutput`` arithmetic, used by
-:func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold`.
+:func:`ccdmpc.integrate.scipy_bdf_fork.steps.step_hold`.
 
 Each kernel is one piece of scipy's array arithmetic, written as loops; ``I - c J`` is
 factorized by :mod:`ccdmpc.model.sparse_lu` (``getrf``'s pivoting, structural zeros

@@ -1,10 +1,10 @@
 """scipy's BDF steps over one hold, compiled: the driver of the fork's step loop.
 
-:func:`run_steps` takes a hold's start (:class:`ccdmpc.model.scipy_bdf_fork.BDFStart`, or
-scipy's solver object :class:`ccdmpc.model.bdf.CompiledBDF`), sets the callbacks
-(:mod:`ccdmpc.model.bdf_callbacks`: the hold's
+:func:`run_steps` takes a hold's start (:class:`ccdmpc.integrate.scipy_bdf_fork.BDFStart`, or
+scipy's solver object :class:`ccdmpc.integrate.bdf.CompiledBDF`), sets the callbacks
+(:mod:`ccdmpc.integrate.bdf_callbacks`: the hold's
 :class:`~ccdmpc.model.compiled_rhs.CompiledRHS`, when it is given one, runs in compiled
-code) and runs :func:`ccdmpc.model.scipy_bdf_fork.steps.step_hold` - scipy's
+code) and runs :func:`ccdmpc.integrate.scipy_bdf_fork.steps.step_hold` - scipy's
 ``BDF._step_impl`` control flow line by line, one numba function - to the end of the hold.
 """
 
@@ -14,16 +14,16 @@ from contextlib import nullcontext
 
 import numpy as np
 
-from ccdmpc.model.bdf_callbacks import CALLBACKS
+from ccdmpc.integrate.bdf_callbacks import CALLBACKS
+from ccdmpc.integrate.lu_plans import Plans, new_plans
+from ccdmpc.integrate.scipy_bdf_fork import OK, TOO_SMALL_STEP, step_hold
 from ccdmpc.model.compiled_rhs import CompiledRHS, RHSKernel
-from ccdmpc.model.lu_plans import Plans, new_plans
-from ccdmpc.model.scipy_bdf_fork import OK, TOO_SMALL_STEP, step_hold
 
 
 def run_steps(solver, sample_times: np.ndarray | None, compiled: CompiledRHS | None = None,
               plans: Plans | None = None, max_steps: int = 50_000):
-    """Integrate ``solver`` (a fresh :class:`~ccdmpc.model.scipy_bdf_fork.BDFStart` or
-    :class:`ccdmpc.model.bdf.CompiledBDF`) to its end: the accepted steps and the dense
+    """Integrate ``solver`` (a fresh :class:`~ccdmpc.integrate.scipy_bdf_fork.BDFStart` or
+    :class:`ccdmpc.integrate.bdf.CompiledBDF`) to its end: the accepted steps and the dense
     output at ``sample_times`` (each from the step that contains it, as ``OdeSolution``
     picks; a sample at the start is the start).
 
@@ -36,7 +36,7 @@ def run_steps(solver, sample_times: np.ndarray | None, compiled: CompiledRHS | N
         The same right-hand side for compiled code: the loop evaluates it without leaving
         compiled code.
     plans : Plans, optional
-        The Newton matrix's factorization plans (:mod:`ccdmpc.model.lu_plans`), kept
+        The Newton matrix's factorization plans (:mod:`ccdmpc.integrate.lu_plans`), kept
         between holds by the caller; fresh ones by default.
     max_steps : int
 
