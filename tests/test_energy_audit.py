@@ -179,14 +179,16 @@ def test_compiled_edge_flows_match_the_numpy_kernel(rng):
 
 def test_measuring_leaves_the_plants_algebraic_caches_alone():
     model, _ = problem_model("hev", {})
+    warm = model.warm_start()
     u, xs = model.input_nominal.copy(), model.sink_values(0.0)
-    x = model.consistent(model.initial_state, u, xs)
+    x = model.consistent(model.initial_state, u, xs, warm=warm)
     xd = x[model.dynamic_index]
-    model.full_state(xd, u, xs)  # the plant's last solve
-    guess, lu = model._x_alg_guess.copy(), model._alg_lu
+    model.full_state(xd, u, xs, warm=warm)  # the plant's last solve
+    guess, lu = warm.guess.copy(), warm.lu
+    assert lu is not None and lu[0] == u.tobytes()
     u2 = u.copy()
     u2[model.input_names.index("inverter_duty")] = 0.03  # another input: a fresh Newton
-    full, flows = model.full_state_and_flows(xd, u2, xs)
-    assert np.array_equal(model._x_alg_guess, guess) and model._alg_lu is lu
+    full, flows = model.full_state_and_flows(xd, u2, xs, warm)
+    assert np.array_equal(warm.guess, guess) and warm.lu is lu
     assert np.allclose(full, model.consistent(full, u2, xs), rtol=1e-9, atol=1e-9)
     assert np.allclose(flows, model.edge_flows(full, u2, xs), rtol=1e-12, atol=1e-9)

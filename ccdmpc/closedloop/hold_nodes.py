@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ccdmpc.integrate.plant import HoldResult, Plant
+from ccdmpc.integrate.plant import HoldResult
+from ccdmpc.model.graph_model import GraphModel
 
 #: The interior node of a panel must lie in the middle third of it (else: two
 #: trapezoids), where every weight is >= 0: a positive integrand keeps a positive integral.
@@ -212,39 +213,26 @@ def select_points(t0, sample_t, energy, step_t, full_samples):
     return source, is_node, weights, energy_rows, sample_rows
 
 
-def _evaluate(plant: Plant, u: np.ndarray, times: np.ndarray, dynamic: np.ndarray):
-    """Full states and flows at dynamic states ``dynamic`` (one row per time)."""
-    functions = plant.last_functions
-    if functions is not None and np.array_equal(functions.u, u):
-        return functions.states_and_flows(dynamic, times)
-    model = plant.model
-    pairs = [model.full_state_and_flows(xd, u, model.sink_values(s))
-             for xd, s in zip(dynamic, times, strict=True)]
-    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-
-
-def measure_hold(plant: Plant, t0: float, x0: np.ndarray, u: np.ndarray, result: HoldResult,
+def measure_hold(model: GraphModel, t0: float, x0: np.ndarray, result: HoldResult,
                  energy_samples: np.ndarray, full_samples: bool) -> HoldPoints:
-    """The samples and nodes of the hold that started at ``(t0, x0)`` with input ``u``.
+    """The samples and nodes of the hold that started at ``(t0, x0)``.
 
     Parameters
     ----------
-    plant : Plant
-        The plant that integrated the hold (its last hold functions are reused).
+    model : GraphModel
+        The plant's model.
     t0 : float
         Hold start, s.
     x0 : ndarray
         Full state at the start.
-    u : ndarray
-        The held input.
     result : HoldResult
-        The successful hold, with its samples and accepted steps.
+        The successful hold, with its samples, its accepted steps and its measurement
+        (``result.states_and_flows``, evaluated with the hold's input).
     energy_samples : ndarray of bool
         Which of the hold's samples J_en integrates.
     full_samples : bool
         Solve the algebraic states at every sample too (something sampled reads one).
     """
-    model = plant.model
     dyn = model.dynamic_index
     no_samples = result.sample_times is None or len(result.sample_times) == 0
     s_t = np.zeros(0) if no_samples else np.asarray(result.sample_times, float)
@@ -257,7 +245,7 @@ def measure_hold(plant: Plant, t0: float, x0: np.ndarray, u: np.ndarray, result:
         float(t0), s_t, energy_samples, step_t, bool(full_samples))
     stacked = np.concatenate([np.asarray(x0, float)[dyn][None, :], s_xd, step_xd])
     all_t = np.concatenate([[float(t0)], s_t, step_t])[source + 1]
-    all_x, all_f = _evaluate(plant, u, all_t, stacked[source + 1])
+    all_x, all_f = result.states_and_flows(stacked[source + 1], all_t)
     if full_samples:
         sample_x = all_x[sample_rows]
     else:

@@ -221,7 +221,7 @@ class _Run:
                 self.status, self.reason = "failed", f"plant integration failed at " \
                                                      f"t={t0:.3f} s: {result.message}"
                 break
-            hold_t = self._record_hold(t0, t1, u_next, result)
+            hold_t = self._record_hold(t0, t1, result)
             self.x, self.u, self.t = result.x, u_next, t1
             if t1 - hold_t[0] < dt - 1e-9:
                 self.check.end_call(self.x, complete=False)
@@ -246,7 +246,7 @@ class _Run:
             else len(result.step_times)
         return result
 
-    def _record_hold(self, t0: float, t1: float, u_next: np.ndarray, result) -> np.ndarray:
+    def _record_hold(self, t0: float, t1: float, result) -> np.ndarray:
         """The hold's dense states into the audit, the prediction check and the objectives
         (and a physical-range violation into ``reason``); returns the hold's times.
 
@@ -256,7 +256,7 @@ class _Run:
         t_obj = time.perf_counter()
         n_grid = 0 if result.sample_times is None else len(result.sample_times)
         idx = np.arange(self.sample_counter + 1, self.sample_counter + n_grid + 1)
-        points = measure_hold(self.plant, t0, self.x, u_next, result,
+        points = measure_hold(self.plant.model, t0, self.x, result,
                               idx % self.energy_every == 0, self.full_samples)
         hold_t = points.node_times
         self.audit.add_hold(hold_t, points.node_states, points.node_flows,

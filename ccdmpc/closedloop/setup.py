@@ -55,11 +55,16 @@ def prediction_algebraic(model: GraphModel, spec: ControlSpec, settings: MPCSett
 def set_up(model: GraphModel, spec: ControlSpec, mpc_settings: MPCSettings,
            plant_settings: PlantSettings | None, u: np.ndarray, timings: dict) -> LoopSetup:
     """The consistent initial state, the (reduced) plant and the controller at ``t = 0``;
-    adds the parts' wall times to ``timings``."""
-    x = model.consistent(model.initial_state, u, model.sink_values(0.0))
+    adds the parts' wall times to ``timings``.
+
+    The run's algebraic warm start begins with the initial state's solve and goes on in the
+    plant (unless the plant's model is a reduced one, which starts afresh)."""
+    warm = model.warm_start()
+    x = model.consistent(model.initial_state, u, model.sink_values(0.0), warm=warm)
     t_red = time.perf_counter()
-    plant = Plant.at_operating_point(model, plant_settings, x, u, model.sink_values(0.0))
-    x = plant.model.consistent(x, u, model.sink_values(0.0))
+    plant = Plant.at_operating_point(model, plant_settings, x, u, model.sink_values(0.0),
+                                     warm=warm)
+    x = plant.consistent(x, u, model.sink_values(0.0))
     timings["plant_reduction_s"] = time.perf_counter() - t_red
     t_lin = time.perf_counter()
     lin = linearize(model, x, u, model.sink_values(0.0))

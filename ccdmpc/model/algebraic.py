@@ -4,11 +4,17 @@ and the dynamic right-hand side and Jacobian with them eliminated (the Python pa
 :class:`AlgebraicStates` is a part of :class:`GraphModel` (a mixin): it uses the model's
 residual pass and Jacobian values. The plant's compiled path
 (:mod:`ccdmpc.model.hold_functions`) reproduces these to rounding and falls back on them.
+
+Where a solve starts is the caller's: an :class:`AlgebraicWarmStart` (the last solve's
+algebraic states and the algebraic Jacobian's LU at the last input), which a run's plant
+owns and passes to every solve of its run. Without one a solve starts afresh, as in a new
+model.
 """
 
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
@@ -24,8 +30,30 @@ class AlgebraicSolveError(RuntimeError):
     """The algebraic states could not be solved (singular or non-converging Newton)."""
 
 
+@dataclass
+class AlgebraicWarmStart:
+    """Where the algebraic solves of one run start (mutable: one per run, one thread).
+
+    Attributes
+    ----------
+    guess : ndarray
+        The algebraic states the next solve of a dynamic state starts from (the last one's).
+    lu : tuple or None
+        ``(input bytes, (lu, piv))``: the algebraic Jacobian's LU (``scipy.linalg.lu_factor``)
+        at that input, reused while the input stays (the algebraic rows are usually linear in
+        the algebraic states, with a Jacobian that depends on the input and the design only).
+    """
+
+    guess: np.ndarray
+    lu: tuple | None = None
+
+
 class AlgebraicStates:
     """Algebraic solve and eliminated dynamics of a graph model (see the module text)."""
+
+    def warm_start(self) -> AlgebraicWarmStart:
+        """A fresh warm start for this model's solves: zero algebraic states, no LU."""
+        return AlgebraicWarmStart(np.zeros(self.algebraic_index.size))
 
     # -- algebraic states ------------------------------------------------------------
     def _algebraic_layout(self):
@@ -56,7 +84,9 @@ class AlgebraicStates:
 
     def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
                         tol: float = 1e-10, max_iter: int = 25,
-                        alpha: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        alpha: np.ndarray | None = None,
+                        warm: AlgebraicWarmStart | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
         """Consistent ``x`` (algebraic states solved) and the residual ``f`` there.
 
         Newton's method with the analytic algebraic Jacobian; one step when the algebraic
@@ -64,7 +94,8 @@ class AlgebraicStates:
         is below ``tol`` times the sum of the magnitudes of the flows in its balance.
 
         ``alpha``, the edge parameters at ``x``, may be passed when they read no algebraic
-        state (they are then the same at the solution).
+        state (they are then the same at the solution). ``warm`` gives the LU at this input,
+        when it has it, and keeps the one this solve factorizes.
 
         Raises
         ------
@@ -84,7 +115,7 @@ class AlgebraicStates:
         # Jacobian that depends on the inputs and design only (g_a = G(x_d, u) + H x_a).
         # Reuse its LU factorization for this input and verify the result; fall back to
         # full Newton when the check fails.
-        cached = self._alg_lu
+        cached = None if warm is None else warm.lu
         if cached is not None and cached[0] == u.tobytes():
             if self._alpha_reads_algebraic:
                 alpha = None
@@ -116,7 +147,8 @@ class AlgebraicStates:
                     ) from exc
             if not np.all(np.isfinite(step)):
                 raise AlgebraicSolveError(f"{self.graph.name}: algebraic Jacobian singular")
-            self._alg_lu = (u.tobytes(), lu)
+            if warm is not None:
+                warm.lu = (u.tobytes(), lu)
             x[ia] -= step
             f, scale = self._residual_with_scale(x, u, xs)
             scale = scale[ia]
@@ -128,45 +160,50 @@ class AlgebraicStates:
         )
 
     def consistent(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *, tol: float = 1e-10,
-                   max_iter: int = 25) -> np.ndarray:
-        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0``."""
-        return self.solve_algebraic(x, u, xs, tol=tol, max_iter=max_iter)[0]
+                   max_iter: int = 25, warm: AlgebraicWarmStart | None = None) -> np.ndarray:
+        """Return ``x`` with its algebraic states solved so that ``f_a(x) = 0`` (starting from
+        its own algebraic states; ``warm`` as in :meth:`solve_algebraic`)."""
+        return self.solve_algebraic(x, u, xs, tol=tol, max_iter=max_iter, warm=warm)[0]
 
     # -- dynamic right-hand side -----------------------------------------------------
-    def _full_state_and_residual(self, x_dynamic, u, xs, guess=None):
+    def _full_state_and_residual(self, x_dynamic, u, xs, guess=None, warm=None):
+        warm = self.warm_start() if warm is None else warm
         x = np.zeros(self.n_states)
         x[self.dynamic_index] = x_dynamic
-        x[self.algebraic_index] = self._x_alg_guess if guess is None else guess
-        x, f = self.solve_algebraic(x, u, xs)
-        self._x_alg_guess = x[self.algebraic_index]
+        x[self.algebraic_index] = warm.guess if guess is None else guess
+        x, f = self.solve_algebraic(x, u, xs, warm=warm)
+        warm.guess = x[self.algebraic_index]
         return x, f
 
-    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None):
-        """Assemble ``x`` from dynamic states and consistent algebraic states."""
-        return self._full_state_and_residual(x_dynamic, u, xs, guess)[0]
+    def full_state(self, x_dynamic: np.ndarray, u, xs, guess: np.ndarray | None = None,
+                   warm: AlgebraicWarmStart | None = None):
+        """Assemble ``x`` from dynamic states and consistent algebraic states (solved from
+        ``guess``, else from ``warm``'s, which keeps the result)."""
+        return self._full_state_and_residual(x_dynamic, u, xs, guess, warm)[0]
 
-    def full_state_and_flows(self, x_dynamic, u, xs) -> tuple[np.ndarray, np.ndarray]:
+    def full_state_and_flows(self, x_dynamic, u, xs, warm: AlgebraicWarmStart | None = None
+                             ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`full_state` and :meth:`edge_flows` there, sharing the edge parameters.
 
-        A measurement: the algebraic solve's warm start and cached factorization, which the
-        plant's right-hand sides reuse, are left as they were (so measuring a run never
-        changes its rounding).
+        A measurement: it starts from ``warm`` and leaves it as it was (the plant's
+        right-hand sides reuse it, so measuring a run never changes its rounding).
         """
-        saved = (self._x_alg_guess, self._alg_lu)
+        warm = self.warm_start() if warm is None else warm
+        saved = (warm.guess, warm.lu)
         try:
-            return self._full_state_and_flows(x_dynamic, u, xs)
+            return self._full_state_and_flows(x_dynamic, u, xs, warm)
         finally:
-            self._x_alg_guess, self._alg_lu = saved
+            warm.guess, warm.lu = saved
 
-    def _full_state_and_flows(self, x_dynamic, u, xs) -> tuple[np.ndarray, np.ndarray]:
+    def _full_state_and_flows(self, x_dynamic, u, xs, warm) -> tuple[np.ndarray, np.ndarray]:
         u = np.asarray(u, dtype=float)
         x = np.zeros(self.n_states)
         x[self.dynamic_index] = x_dynamic
-        x[self.algebraic_index] = self._x_alg_guess
+        x[self.algebraic_index] = warm.guess
         alpha = None
         if not self._alpha_reads_algebraic:
             alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
-        x, _ = self.solve_algebraic(x, u, xs, alpha=alpha)
+        x, _ = self.solve_algebraic(x, u, xs, alpha=alpha, warm=warm)
         z = np.concatenate([x, xs])
         if alpha is None:
             alpha = self._alphas(z, u, gradients=False)[0]
@@ -175,18 +212,21 @@ class AlgebraicStates:
                         self._f_coef, flows)
         return x, flows
 
-    def dynamic_derivative(self, x_dynamic, u, xs) -> np.ndarray:
-        """``dx_d/dt`` with the algebraic states eliminated."""
-        x, f = self._full_state_and_residual(x_dynamic, u, xs)
+    def dynamic_derivative(self, x_dynamic, u, xs,
+                           warm: AlgebraicWarmStart | None = None) -> np.ndarray:
+        """``dx_d/dt`` with the algebraic states eliminated (solved from ``warm``)."""
+        x, f = self._full_state_and_residual(x_dynamic, u, xs, warm=warm)
         c = self._c_base * self.psi_c
         for i, param in self._nonlinear_caps:
             c[i] = float(param.function(float(x[i]))) * self.psi_c[i]
         idx = self.dynamic_index
         return f[idx] / c[idx]
 
-    def dynamic_jacobian(self, x_dynamic, u, xs) -> np.ndarray:
-        """Analytic ``d(dx_d/dt)/dx_d`` with the algebraic states eliminated (dense)."""
-        x = self.full_state(x_dynamic, u, xs)
+    def dynamic_jacobian(self, x_dynamic, u, xs,
+                         warm: AlgebraicWarmStart | None = None) -> np.ndarray:
+        """Analytic ``d(dx_d/dt)/dx_d`` with the algebraic states eliminated (dense; solved
+        from ``warm``)."""
+        x = self.full_state(x_dynamic, u, xs, warm=warm)
         f, values = self.residual_and_jacobian_values(x, u, xs)
         rows, cols, _, _ = self._pattern()
         on_x = cols < self.n_states

@@ -105,8 +105,6 @@ class GraphModel(AlgebraicStates, FlowQueries):
         self.input_lower = np.array([s.lower for s in graph.inputs])
         self.input_upper = np.array([s.upper for s in graph.inputs])
         self.input_nominal = np.array([s.nominal for s in graph.inputs])
-        self._x_alg_guess = np.zeros(self.algebraic_index.size)
-        self._alg_lu = None
         self._set_design(design or {})
 
     # -- structure ------------------------------------------------------------------
@@ -239,7 +237,6 @@ class GraphModel(AlgebraicStates, FlowQueries):
                 psi[j] *= s.factor(values[s.factor.variable])
         self.psi_c = psi_c
         self.psi = psi
-        self._alg_lu = None
 
     # -- sinks ------------------------------------------------------------------------
     def sink_values(self, t: float) -> np.ndarray:

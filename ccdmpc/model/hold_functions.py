@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 from scipy.linalg import lapack
 
+from ccdmpc.model.algebraic import AlgebraicWarmStart
 from ccdmpc.model.compiled import (
     algebraic_jacobian,
     full_states_and_flows,
@@ -42,15 +43,20 @@ class HoldFunctions:
     model : GraphModel
     u : ndarray
         The held input.
+    warm : AlgebraicWarmStart, optional
+        Where the algebraic solves start (the run's: its guess and its LU at this input,
+        when it has one), and what this hold leaves for the next; a fresh one by default.
     """
 
-    def __init__(self, model: GraphModel, u: np.ndarray) -> None:
+    def __init__(self, model: GraphModel, u: np.ndarray,
+                 warm: AlgebraicWarmStart | None = None) -> None:
         self.model = model
         self.u = np.array(u, dtype=float)
+        self.warm = model.warm_start() if warm is None else warm
         self.s = s = model.derived("compiled_structure", HoldStructure)
         n, ne, nu, na = model.n_states, model.n_edges, model.n_inputs, s.alg.size
         self.z = np.zeros(n + model.n_sinks)
-        self.z[s.alg] = model._x_alg_guess
+        self.z[s.alg] = self.warm.guess
         xs0 = model.sink_values(0.0)
         self.constant_sinks = not model._sink_functions
         self.z[n:] = xs0
@@ -99,8 +105,9 @@ class HoldFunctions:
             self.sink_list = xs.tolist()
 
     def _set_factorization(self) -> None:
-        """Take the algebraic Jacobian's LU at this input (the Python solve caches it)."""
-        cached = self.model._alg_lu
+        """Take the algebraic Jacobian's LU at this input (the warm start's, which the Python
+        solve keeps too)."""
+        cached = self.warm.lu
         if cached is None or cached[0] != self.u.tobytes():
             return
         lu, piv = cached[1]
@@ -112,7 +119,8 @@ class HoldFunctions:
 
     def _factorize(self) -> bool:
         """Factorize the algebraic Jacobian at ``self.z`` for this input, as the Python
-        solve would (and cache it there); False when it is not finite or singular."""
+        solve would (and keep it in the warm start); False when it is not finite or
+        singular."""
         s = self.s
         jaa = np.empty((s.alg.size, s.alg.size))
         algebraic_jacobian(self.z, self.u, self.a, s.ints, s.floats, s.n_algebraic_contributions,
@@ -123,7 +131,7 @@ class HoldFunctions:
         lu, piv, info = _getrf(jaa)
         if info != 0 or not np.isfinite(lu).all():
             return False
-        self.model._alg_lu = (self.u.tobytes(), (lu, piv))
+        self.warm.lu = (self.u.tobytes(), (lu, piv))
         self._set_factorization()
         return True
 
@@ -146,7 +154,7 @@ class HoldFunctions:
         model, n = self.model, self.model.n_states
         x = self.z[:n].copy()
         x[s.dyn] = xd
-        x, f = model.solve_algebraic(x, self.u, self.z[n:])
+        x, f = model.solve_algebraic(x, self.u, self.z[n:], warm=self.warm)
         self.z[:n] = x
         self.work[:n] = f
         dx[:] = f[s.dyn] / self.c[s.dyn]
@@ -221,8 +229,8 @@ class HoldFunctions:
         return out
 
     def finish(self) -> None:
-        """Leave the model's algebraic warm start where this hold's last solve ended."""
-        self.model._x_alg_guess = self.z[self.s.alg].copy()
+        """Leave the warm start's algebraic states where this hold's last solve ended."""
+        self.warm.guess = self.z[self.s.alg].copy()
 
     # -- dense flows (energy audit) -------------------------------------------------
     def _batch_parameters(self, XD: np.ndarray, XS) -> np.ndarray:
@@ -257,8 +265,8 @@ class HoldFunctions:
                          ) -> tuple[np.ndarray, np.ndarray]:
         """Full states and edge flows at dynamic states ``XD`` (one row per time).
 
-        A measurement: this hold's warm start, the model's and the factorization are left
-        as they were.
+        A measurement: this hold's algebraic guess, the warm start and the factorization
+        are left as they were.
         """
         model, s = self.model, self.s
         n = model.n_states
@@ -268,7 +276,7 @@ class HoldFunctions:
         else:
             XS = np.array([model.sink_values(t) for t in times])
         if not s.supported or self.lu is None:
-            pairs = [model.full_state_and_flows(xd, self.u, self._sinks_at(XS, p))
+            pairs = [model.full_state_and_flows(xd, self.u, self._sinks_at(XS, p), self.warm)
                      for p, xd in enumerate(XD)]
             return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
         Z = np.empty((XD.shape[0], n + model.n_sinks))
@@ -283,7 +291,8 @@ class HoldFunctions:
                                    s.n_algebraic_contributions, *self._sparse_lu,
                                    _TOL, s.e_tails, s.e_heads, s.e_inputs, s.e_coef, n, flows)
         for p in np.flatnonzero(~ok):
-            Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u, self._sinks_at(XS, p))
+            Z[p, :n], flows[p] = model.full_state_and_flows(XD[p], self.u,
+                                                            self._sinks_at(XS, p), self.warm)
         return Z[:, :n], flows
 
     @staticmethod
