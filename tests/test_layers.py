@@ -18,6 +18,13 @@ model, neither on the other. ``problem`` is ccdmpc/problem.py, the problem contr
 ``dependencies`` is ccdmpc/dependencies.py, the tested versions of scipy and cvxpy and the
 checks of their private parts. Imports are read with :mod:`ast`, lazy ones (inside
 functions) included.
+
+Private names stay in their module: no module imports another's (``from m import _f``),
+reads one through a module (``m._f``) or reads a private attribute of an object that it
+does not define itself (``obj._name`` where ``obj`` is not ``self`` or ``cls`` and no class
+or function of this module defines ``_name``; :func:`foreign_private_attributes`). A module
+that needs another's internals gets a public view instead (``GraphModel.packed``, say);
+:data:`PRIVATE_ATTRIBUTE_EXCEPTIONS` lists what is allowed all the same, and why.
 """
 
 from __future__ import annotations
@@ -117,6 +124,43 @@ def _private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
 
+#: ``(module, attribute)`` -> why a module may read that private attribute of an object
+#: another module defines. Empty: every such read has a public name.
+PRIVATE_ATTRIBUTE_EXCEPTIONS: dict[tuple[str, str], str] = {}
+
+
+def defined_names(tree: ast.AST) -> set[str]:
+    """The names a module defines for its own objects: its functions and classes (methods
+    and nested ones too), what it assigns at module level or in a class body, and the
+    attributes it sets on ``self`` or ``cls``."""
+    names = set()
+    scopes = [tree]
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+            if isinstance(node, ast.ClassDef):
+                scopes.append(node)
+        elif (isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store)
+              and isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+            names.add(node.attr)
+    for scope in scopes:
+        for statement in scope.body:
+            if isinstance(statement, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+                targets = getattr(statement, "targets", None) or [statement.target]
+                names |= {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+    return names
+
+
+def foreign_private_attributes(tree: ast.AST, name: str) -> list[tuple[int, str]]:
+    """``obj._name`` (read or written) where ``obj`` is not ``self`` or ``cls`` and this
+    module defines no ``_name`` (:func:`defined_names`), less the listed exceptions."""
+    own = defined_names(tree)
+    return [(node.lineno, ast.unparse(node)) for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute) and _private(node.attr)
+            and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+            and node.attr not in own and (name, node.attr) not in PRIVATE_ATTRIBUTE_EXCEPTIONS]
+
+
 def violations(source: str, name: str, is_package: bool = False) -> list[str]:
     """Why module ``name`` (its ``source``) breaks the layering (empty: it does not)."""
     found, tree = imports(source, name, is_package)
@@ -136,6 +180,9 @@ def violations(source: str, name: str, is_package: bool = False) -> list[str]:
                 out.append(f"{name}:{line} imports the private {target}.{n}")
     for line, dotted in private_attributes(tree, found):
         out.append(f"{name}:{line} uses the private {dotted}")
+    for line, expression in foreign_private_attributes(tree, name):
+        out.append(f"{name}:{line} uses the private attribute {expression}, which another "
+                   "module defines")
     return out
 
 
@@ -213,9 +260,32 @@ def test_no_import_cycle_between_packages_or_modules():
      "imports the private ccdmpc.closedloop.record._jsonable"),
     ("ccdmpc.study.tables", "from ccdmpc.study import evaluate\nevaluate._composed('x')\n",
      "uses the private ccdmpc.study.evaluate._composed"),
+    ("ccdmpc.model.hold_structure", "def f(model):\n    return model._c_rows\n",
+     "uses the private attribute model._c_rows, which another module defines"),
+    ("ccdmpc.model.hold_functions", "def f(self):\n    self.model._guess = 0\n",
+     "uses the private attribute self.model._guess, which another module defines"),
 ])
 def test_the_checker_finds_what_it_must(name, source, expected):
     assert any(expected in v for v in violations(source, name)), violations(source, name)
+
+
+def test_a_modules_own_private_attributes_are_its_own():
+    source = ("class A:\n    _slots = 2\n    def __init__(self):\n        self._n = 1\n"
+              "    def _f(self):\n        return self._n\n"
+              "def g(a, b):\n    return a._n + a._f() + b._slots + A._slots\n")
+    assert not violations(source, "ccdmpc.model.example")
+    assert foreign_private_attributes(ast.parse("x._y\n"), "m") == [(1, "x._y")]
+
+
+def test_the_private_attribute_exceptions_are_still_needed():
+    """An exception for a read that is gone would hide the next one; drop it."""
+    used = set()
+    for path in package_files():
+        tree = ast.parse(path.read_text())
+        own = defined_names(tree)
+        used |= {(module_name(path), node.attr) for node in ast.walk(tree)
+                 if isinstance(node, ast.Attribute) and node.attr not in own}
+    assert set(PRIVATE_ATTRIBUTE_EXCEPTIONS) <= used, set(PRIVATE_ATTRIBUTE_EXCEPTIONS) - used
 
 
 def test_the_checker_finds_a_cycle():

@@ -117,9 +117,10 @@ def test_compiled_residual_pass_matches_numpy_oracle_and_vectorized_path(operati
         f, scale = model._residual_with_scale(xr, ur, xs)
         z = np.concatenate([xr, xs])
         alpha, _ = model._alphas(z, ur, gradients=False)
+        c = model.packed.contributions
         f_ref, scale_ref = residual_and_scale_reference(
-            z, ur, alpha * model.psi, model._c_rows, model._c_edges, model._c_tails,
-            model._c_heads, model._c_inputs, model._c_signs, model._c_coef, model.n_states)
+            z, ur, alpha * model.psi, c.rows, c.edges, c.tails, c.heads, c.inputs, c.signs,
+            c.coef, model.n_states)
         np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(scale, scale_ref, rtol=1e-12, atol=1e-9)
         # the vectorized three-mode kernel (used for Jacobians) gives the same residual

@@ -77,9 +77,9 @@ class AlgebraicStates:
             alpha, _ = self._alphas(z, u, gradients=False)
         f = np.empty(self.n_states)
         scale = np.empty(self.n_states)
-        residual_and_scale(z, u, alpha * self.psi, self._c_rows64, self._c_edges64,
-                           self._c_tails, self._c_heads, self._c_inputs, self._c_signs,
-                           self._c_coef, f, scale)
+        c = self.packed.contributions
+        residual_and_scale(z, u, alpha * self.psi, c.rows64, c.edges64, c.tails, c.heads,
+                           c.inputs, c.signs, c.coef, f, scale)
         return f, scale
 
     def solve_algebraic(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray, *,
@@ -117,7 +117,7 @@ class AlgebraicStates:
         # full Newton when the check fails.
         cached = None if warm is None else warm.lu
         if cached is not None and cached[0] == u.tobytes():
-            if self._alpha_reads_algebraic:
+            if self.packed.alpha_reads_algebraic:
                 alpha = None
             elif alpha is None:
                 alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
@@ -201,23 +201,23 @@ class AlgebraicStates:
         x[self.dynamic_index] = x_dynamic
         x[self.algebraic_index] = warm.guess
         alpha = None
-        if not self._alpha_reads_algebraic:
+        if not self.packed.alpha_reads_algebraic:
             alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
         x, _ = self.solve_algebraic(x, u, xs, alpha=alpha, warm=warm)
         z = np.concatenate([x, xs])
         if alpha is None:
             alpha = self._alphas(z, u, gradients=False)[0]
         flows = np.empty(self.n_edges)
-        edge_flows_into(z, u, alpha * self.psi, self._f_tails, self._f_heads, self._f_inputs,
-                        self._f_coef, flows)
+        p = self.packed.flows
+        edge_flows_into(z, u, alpha * self.psi, p.tails, p.heads, p.inputs, p.coef, flows)
         return x, flows
 
     def dynamic_derivative(self, x_dynamic, u, xs,
                            warm: AlgebraicWarmStart | None = None) -> np.ndarray:
         """``dx_d/dt`` with the algebraic states eliminated (solved from ``warm``)."""
         x, f = self._full_state_and_residual(x_dynamic, u, xs, warm=warm)
-        c = self._c_base * self.psi_c
-        for i, param in self._nonlinear_caps:
+        c = self.packed.capacitance_base * self.psi_c
+        for i, param in self.packed.nonlinear_capacitances:
             c[i] = float(param.function(float(x[i]))) * self.psi_c[i]
         idx = self.dynamic_index
         return f[idx] / c[idx]

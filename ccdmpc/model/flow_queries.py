@@ -23,15 +23,16 @@ class FlowQueries:
         u = np.asarray(u, dtype=float)
         alpha, grads = self._alphas(z, u, gradients=True)
         a = alpha * self.psi
-        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head],
-                                              self._edge_inputs(u))
+        packed = self.packed
+        P, dT, dH, dU = packed.kernel.evaluate(z[self.edge_tail], z[self.edge_head],
+                                               self._edge_inputs(u))
         g_z = np.zeros(z.size)
         g_u = np.zeros(self.n_inputs)
         np.add.at(g_z, self.edge_tail, weights * a * dT[FULL])
         np.add.at(g_z, self.edge_head, weights * a * dH[FULL])
-        has = self._has_input & self._kernel.uses_u
+        has = packed.has_input & packed.kernel.uses_u
         np.add.at(g_u, self.edge_input[has], (weights * a * dU[FULL])[has])
-        for (j, _param, is_input, idx), grad in zip(self._nonlinear_edges, grads, strict=True):
+        for (j, _param, is_input, idx), grad in zip(packed.nonlinear_edges, grads, strict=True):
             if weights[j] == 0.0:
                 continue
             base = weights[j] * self.psi[j] * P[FULL, j]
@@ -47,6 +48,6 @@ class FlowQueries:
         z = np.concatenate([x, xs])
         alpha, _ = self._alphas(z, u, gradients=False)
         uu = self._edge_inputs(u)
-        P, *_ = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
-                                      derivatives=False)
+        P, *_ = self.packed.kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
+                                            derivatives=False)
         return alpha * self.psi * P[FULL]

@@ -16,23 +16,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from ccdmpc.graph.composed import ComposedGraph
-from ccdmpc.graph.errors import ModelDeclarationError
 from ccdmpc.graph.nonlinear import Nonlinear
 from ccdmpc.model.algebraic import AlgebraicSolveError, AlgebraicStates
-from ccdmpc.model.contributions import (
-    contribution_coefficients,
-    edge_flows_into,
-    flow_coefficients,
-)
+from ccdmpc.model.contributions import edge_flows_into
 from ccdmpc.model.flow_queries import FlowQueries
-from ccdmpc.model.flows import (
-    DIVISIBLE_BY_HEAD,
-    DIVISIBLE_BY_TAIL,
-    FULL,
-    PER_HEAD,
-    PER_TAIL,
-    FlowKernel,
-)
+from ccdmpc.model.packed import PackedModel
 
 __all__ = ["AlgebraicSolveError", "GraphModel", "ModelEvaluation"]
 
@@ -98,105 +86,17 @@ class GraphModel(AlgebraicStates, FlowQueries):
         self.algebraic_index = np.flatnonzero(self.algebraic)
         self.dynamic_index = np.flatnonzero(~self.algebraic)
         self.initial_state = np.array([v.initial for v in graph.vertices], dtype=float)
-        self._build_capacitances()
-        self._build_edges()
-        self._build_contributions()
+        self.edge_types = np.array([e.type for e in graph.edges], dtype=int)
+        self.edge_tail = np.array([e.tail for e in graph.edges], dtype=int)
+        self.edge_head = np.array([e.head for e in graph.edges], dtype=int)
+        self.edge_input = np.array([e.input for e in graph.edges], dtype=int)
+        #: the structure and constants every numeric pass reads (:mod:`ccdmpc.model.packed`)
+        self.packed = PackedModel.of(self)
         self.design_names = tuple(d.name for d in graph.design_variables)
         self.input_lower = np.array([s.lower for s in graph.inputs])
         self.input_upper = np.array([s.upper for s in graph.inputs])
         self.input_nominal = np.array([s.nominal for s in graph.inputs])
         self._set_design(design or {})
-
-    # -- structure ------------------------------------------------------------------
-    def _build_capacitances(self) -> None:
-        c = np.zeros(self.n_states)
-        self._nonlinear_caps: list[tuple[int, Nonlinear]] = []
-        for i, v in enumerate(self.graph.vertices):
-            if self.quasi_steady[i]:
-                continue
-            if isinstance(v.capacitance, Nonlinear):
-                self._nonlinear_caps.append((i, v.capacitance))
-            else:
-                c[i] = float(v.capacitance)
-        self._c_base = c
-
-    def _build_edges(self) -> None:
-        edges = self.graph.edges
-        self.edge_types = np.array([e.type for e in edges], dtype=int)
-        self.edge_tail = np.array([e.tail for e in edges], dtype=int)
-        self.edge_head = np.array([e.head for e in edges], dtype=int)
-        self.edge_input = np.array([e.input for e in edges], dtype=int)
-        self._has_input = self.edge_input >= 0
-        self._input_safe = np.where(self._has_input, self.edge_input, 0)
-        self._alpha_base = np.array(
-            [np.nan if isinstance(e.alpha, Nonlinear) else float(e.alpha) for e in edges]
-        )
-        self._nonlinear_edges = []
-        for j, e in enumerate(edges):
-            if isinstance(e.alpha, Nonlinear):
-                kinds = np.array([k == "input" for k, _ in e.alpha_arguments], dtype=bool)
-                idx = np.array([i for _, i in e.alpha_arguments], dtype=int)
-                self._nonlinear_edges.append((j, e.alpha, kinds, idx))
-        self._nonlinear_edges_py = [(j, p, k.tolist(), i.tolist())
-                                    for j, p, k, i in self._nonlinear_edges]
-        algebraic = set(np.flatnonzero(self.algebraic).tolist())
-        self._alpha_reads_algebraic = any(
-            not inp and i in algebraic for _, _, kinds, idx in self._nonlinear_edges_py
-            for inp, i in zip(kinds, idx, strict=True))
-        self._kernel = FlowKernel(self.edge_types)
-
-    def _divisible_quasi_steady(self) -> np.ndarray:
-        """Quasi-steady vertices whose every incident edge has a factor of their state."""
-        ok = self.quasi_steady.copy()
-        for e in self.graph.edges:
-            for vertex, allowed in ((e.tail, DIVISIBLE_BY_TAIL), (e.head, DIVISIBLE_BY_HEAD)):
-                if vertex < self.n_states and e.type not in allowed:
-                    ok[vertex] = False
-        return ok
-
-    def _build_contributions(self) -> None:
-        rows, cols, modes, signs = [], [], [], []
-        divide_qs = self._divisible_quasi_steady()
-        for j, e in enumerate(self.graph.edges):
-            for vertex, sign, mode, allowed in (
-                (e.tail, -1.0, PER_TAIL, DIVISIBLE_BY_TAIL),
-                (e.head, 1.0, PER_HEAD, DIVISIBLE_BY_HEAD),
-            ):
-                if vertex >= self.n_states:
-                    continue
-                if self.vertex_types[vertex] == 2:
-                    if e.type not in allowed:
-                        raise ModelDeclarationError(
-                            f"{self.graph.name}: vertex {self.state_names[vertex]} is type 2 "
-                            f"(C = c x) but edge {e.label} (type {e.type}) has no factor of its "
-                            "state to divide by"
-                        )
-                elif not divide_qs[vertex]:
-                    mode = FULL
-                rows.append(vertex)
-                cols.append(j)
-                modes.append(mode)
-                signs.append(sign)
-        self._c_rows = np.array(rows, dtype=int)
-        self._c_edges = np.array(cols, dtype=int)
-        self._c_modes = np.array(modes, dtype=int)
-        self._c_signs = np.array(signs)
-        self._c_nonlinear = {
-            j: np.flatnonzero(self._c_edges == j) for j, *_ in self._nonlinear_edges
-        }
-        # the compiled residual pass (ccdmpc.model.contributions)
-        self._c_tails = self.edge_tail[self._c_edges].astype(np.int64)
-        self._c_heads = self.edge_head[self._c_edges].astype(np.int64)
-        self._c_inputs = self.edge_input[self._c_edges].astype(np.int64)
-        self._c_rows64 = self._c_rows.astype(np.int64)
-        self._c_edges64 = self._c_edges.astype(np.int64)
-        self._c_coef = contribution_coefficients(self._kernel, self._c_edges, self._c_modes)
-        # the compiled flow pass: an edge whose type multiplies by an input it lacks is 0
-        self._f_coef = flow_coefficients(self._kernel)
-        self._f_coef[self._kernel.uses_u & ~self._has_input] = 0.0
-        self._f_inputs = np.where(self._kernel.uses_u, self.edge_input, -1).astype(np.int64)
-        self._f_tails = self.edge_tail.astype(np.int64)
-        self._f_heads = self.edge_head.astype(np.int64)
 
     def with_quasi_steady(self, indices) -> GraphModel:
         """A copy of this model (same design) with ``indices`` made quasi-steady too."""
@@ -241,24 +141,19 @@ class GraphModel(AlgebraicStates, FlowQueries):
     # -- sinks ------------------------------------------------------------------------
     def sink_values(self, t: float) -> np.ndarray:
         """External-state vector ``x_s(t)`` (constant sinks are stored once)."""
-        if getattr(self, "_sink_constant", None) is None:
-            self._sink_constant = np.array([0.0 if callable(s.value) else float(s.value)
-                                            for s in self.graph.sinks])
-            self._sink_functions = [(k, s.value) for k, s in enumerate(self.graph.sinks)
-                                    if callable(s.value)]
-        out = self._sink_constant.copy()
-        for k, function in self._sink_functions:
+        out = self.packed.sink_constants.copy()
+        for k, function in self.packed.sink_functions:
             out[k] = function(t)
         return out
 
     # -- evaluation -------------------------------------------------------------------
     def _alphas(self, z: np.ndarray, u: np.ndarray, gradients: bool = True):
-        alpha = self._alpha_base.copy()
+        alpha = self.packed.alpha_base.copy()
         grads = []
-        if not self._nonlinear_edges:
+        if not self.packed.nonlinear_edges:
             return alpha, grads
         zl, ul = z.tolist(), u.tolist()  # Python floats: fast scalar math in the functions
-        for j, param, is_input, idx in self._nonlinear_edges_py:
+        for j, param, is_input, idx in self.packed.nonlinear_edges_py:
             args = [ul[i] if inp else zl[i] for inp, i in zip(is_input, idx, strict=True)]
             if gradients:
                 value, grad = param.value_and_gradient(*args)
@@ -271,24 +166,24 @@ class GraphModel(AlgebraicStates, FlowQueries):
     def _edge_inputs(self, u: np.ndarray) -> np.ndarray:
         if self.n_inputs == 0:
             return np.zeros(self.n_edges)
-        return np.where(self._has_input, u[self._input_safe], 0.0)
+        return np.where(self.packed.has_input, u[self.packed.input_safe], 0.0)
 
     def capacitances(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Psi_c C(x)`` and its derivative with respect to each vertex's own state."""
-        c = self._c_base.copy()
+        c = self.packed.capacitance_base.copy()
         dc = np.zeros(self.n_states)
-        for i, param in self._nonlinear_caps:
+        for i, param in self.packed.nonlinear_capacitances:
             value, grad = param.value_and_gradient(x[i])
             c[i], dc[i] = value, grad[0]
         return c * self.psi_c, dc * self.psi_c
 
     def capacitance_constants(self) -> np.ndarray:
         """``Psi_c c`` of every vertex with a constant capacitance value (0 elsewhere)."""
-        return self._c_base * self.psi_c
+        return self.packed.capacitance_base * self.psi_c
 
     def capacitance_curves(self) -> list[tuple[int, Nonlinear]]:
         """``(vertex index, curve)`` of every dynamic vertex whose capacitance is a curve."""
-        return list(self._nonlinear_caps)
+        return list(self.packed.nonlinear_capacitances)
 
     def edge_flows(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
         """Power flows ``Psi y`` of every edge, W (one compiled pass)."""
@@ -296,8 +191,8 @@ class GraphModel(AlgebraicStates, FlowQueries):
         u = np.asarray(u, dtype=float)
         alpha, _ = self._alphas(z, u, gradients=False)
         out = np.empty(self.n_edges)
-        edge_flows_into(z, u, alpha * self.psi, self._f_tails, self._f_heads, self._f_inputs,
-                        self._f_coef, out)
+        f = self.packed.flows
+        edge_flows_into(z, u, alpha * self.psi, f.tails, f.heads, f.inputs, f.coef, out)
         return out
 
     def residual(self, x: np.ndarray, u: np.ndarray, xs: np.ndarray) -> np.ndarray:
@@ -345,27 +240,28 @@ class GraphModel(AlgebraicStates, FlowQueries):
         alpha, grads = self._alphas(z, u, gradients=jacobian)
         a = alpha * self.psi
         uu = self._edge_inputs(u)
-        P, dT, dH, dU = self._kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
-                                              derivatives=jacobian)
-        e, m = self._c_edges, self._c_modes
-        w = self._c_signs * a[e]
-        f = np.bincount(self._c_rows, weights=w * P[m, e], minlength=self.n_states)
+        packed, c = self.packed, self.packed.contributions
+        P, dT, dH, dU = packed.kernel.evaluate(z[self.edge_tail], z[self.edge_head], uu,
+                                               derivatives=jacobian)
+        e, m = c.edges, c.modes
+        w = c.signs * a[e]
+        f = np.bincount(c.rows, weights=w * P[m, e], minlength=self.n_states)
         if not jacobian:
             return f, None
         n_z = self.n_states + self.n_sinks
-        rows = [self._c_rows, self._c_rows]
+        rows = [c.rows, c.rows]
         cols = [self.edge_tail[e], self.edge_head[e]]
         vals = [w * dT[m, e], w * dH[m, e]]
-        has_u = self._has_input[e]
-        rows.append(self._c_rows[has_u])
+        has_u = packed.has_input[e]
+        rows.append(c.rows[has_u])
         cols.append(n_z + self.edge_input[e][has_u])
         vals.append((w * dU[m, e])[has_u])
-        for (j, _param, is_input, idx), grad in zip(self._nonlinear_edges, grads, strict=True):
-            contrib = self._c_nonlinear[j]
-            base = self._c_signs[contrib] * self.psi[j] * P[m[contrib], j]
+        for (j, _param, is_input, idx), grad in zip(packed.nonlinear_edges, grads, strict=True):
+            contrib = c.nonlinear[j]
+            base = c.signs[contrib] * self.psi[j] * P[m[contrib], j]
             for k in range(idx.size):
                 col = n_z + idx[k] if is_input[k] else idx[k]
-                rows.append(self._c_rows[contrib])
+                rows.append(c.rows[contrib])
                 cols.append(np.full(contrib.size, col))
                 vals.append(base * grad[k])
         return f, (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))

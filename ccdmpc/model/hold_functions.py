@@ -58,7 +58,7 @@ class HoldFunctions:
         self.z = np.zeros(n + model.n_sinks)
         self.z[s.alg] = self.warm.guess
         xs0 = model.sink_values(0.0)
-        self.constant_sinks = not model._sink_functions
+        self.constant_sinks = not model.packed.sink_functions
         self.z[n:] = xs0
         self.u_list = self.u.tolist()
         self.sink_list = xs0.tolist()
@@ -67,11 +67,11 @@ class HoldFunctions:
         self.a, self.c = self.P[:ne], self.P[ne:ne + n]
         self._lu_view = self.P[ne + n + nu:]
         self.P[ne + n:ne + n + nu] = self.u
-        alpha = model._alpha_base.copy()
+        alpha = model.packed.alpha_base.copy()
         for j, function, idx in s.input_only:
             alpha[j] = float(function(*[self.u_list[i] for i in idx]))
         self.a[:] = alpha * model.psi
-        self.c[:] = model._c_base * model.psi_c
+        self.c[:] = model.packed.capacitance_base * model.psi_c
         self.psi, self.psi_c = model.psi.tolist(), model.psi_c.tolist()
         self.psi_array = np.ascontiguousarray(model.psi, dtype=float)
         self.psi_c_array = np.ascontiguousarray(model.psi_c, dtype=float)

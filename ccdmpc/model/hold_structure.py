@@ -21,16 +21,15 @@ class HoldStructure:
 
     def __init__(self, model: GraphModel) -> None:
         n = model.n_states
+        packed, c = model.packed, model.packed.contributions
         # the algebraic rows' contributions first (stable: each row keeps its order)
-        order = np.argsort(~model.algebraic[model._c_rows], kind="stable")
+        order = np.argsort(~model.algebraic[c.rows], kind="stable")
         new_position = np.empty_like(order)
         new_position[order] = np.arange(order.size)
-        self.n_algebraic_contributions = int(model.algebraic[model._c_rows].sum())
+        self.n_algebraic_contributions = int(model.algebraic[c.rows].sum())
         self.ints = np.ascontiguousarray(np.vstack([
-            model._c_rows64, model._c_edges64, model._c_tails, model._c_heads,
-            model._c_inputs]).astype(np.int64)[:, order])
-        self.floats = np.ascontiguousarray(
-            np.column_stack([model._c_signs, model._c_coef])[order])
+            c.rows64, c.edges64, c.tails, c.heads, c.inputs]).astype(np.int64)[:, order])
+        self.floats = np.ascontiguousarray(np.column_stack([c.signs, c.coef])[order])
         self.dyn = model.dynamic_index.astype(np.int64)
         self.alg = model.algebraic_index.astype(np.int64)
         self.header = np.array([n, model.n_edges, model.n_inputs, self.alg.size,
@@ -40,37 +39,13 @@ class HoldStructure:
         self.alg_pos = np.full(n, -1, dtype=np.int64)
         self.alg_pos[self.alg] = np.arange(self.alg.size)
         # a parameter reading an algebraic state cannot be evaluated before the solve
-        self.supported = not model._alpha_reads_algebraic
-        self.input_only, self.state_params = [], []
-        g_rows, g_cols, g_contrib, g_slot = [], [], [], []
-        slot = 0
-        for j, param, is_input, idx in model._nonlinear_edges_py:
-            if all(is_input):
-                self.input_only.append((j, param.function, idx))
-                continue
-            # each argument: (0, i) input i, (1, k) dynamic state k, (2, s) sink s
-            getters = [(0, i) if inp else ((1, int(pos[i])) if i < n else (2, i - n))
-                       for inp, i in zip(is_input, idx, strict=True)]
-            grad_slots = []
-            for k, (inp, i) in enumerate(zip(is_input, idx, strict=True)):
-                if inp or i >= n:
-                    continue
-                for c in model._c_nonlinear[j]:
-                    g_rows.append(model._c_rows[c])
-                    g_cols.append(i)
-                    g_contrib.append(new_position[c])
-                    g_slot.append(slot)
-                grad_slots.append((k, slot))
-                slot += 1
-            self.state_params.append((j, param.function, param.gradient,
-                                      [(s_, int(i)) for s_, i in getters], grad_slots))
-        self.n_slots = slot
-        self.g_rows = np.array(g_rows, dtype=np.int64)
-        self.g_cols = np.array(g_cols, dtype=np.int64)
-        self.g_contrib = np.array(g_contrib, dtype=np.int64)
-        self.g_slot = np.array(g_slot, dtype=np.int64)
+        self.supported = not packed.alpha_reads_algebraic
+        self.input_only, self.state_params, gradient_terms, self.n_slots = \
+            _edge_parameters(model, pos, new_position)
+        self.g_rows, self.g_cols, self.g_contrib, self.g_slot = (
+            np.array(v, dtype=np.int64) for v in gradient_terms)
         self.caps = [(i, int(pos[i]), p.function, p.gradient) for i, p in
-                     model._nonlinear_caps]
+                     packed.nonlinear_capacitances]
         self.evaluate, self.gradients = _generated_parameters(self.state_params, self.caps)
         #: the compiled ``evaluate`` (:mod:`ccdmpc.model.compiled_parameters`): its address,
         #: 0 when the parameters stay Python, and why; checked against Python once
@@ -79,20 +54,62 @@ class HoldStructure:
             not any(callable(sink.value) for sink in model.graph.sinks)
             else (0, "not a compiled right-hand side (or a sink varies in time)"))
         self.parameters_checked = False
-        # the structure of df/dx among the states: which dynamic columns reach the
-        # algebraic rows, and where the dynamic rows read algebraic columns
-        struct = np.zeros((n, n), dtype=bool)
-        rows, tails, heads = model._c_rows, model._c_tails, model._c_heads
-        struct[rows[tails < n], tails[tails < n]] = True
-        struct[rows[heads < n], heads[heads < n]] = True
-        struct[self.g_rows, self.g_cols] = True
-        self.ad_columns = np.flatnonzero(
-            struct[np.ix_(self.alg, self.dyn)].any(axis=0)).astype(np.int64)
-        self.da_rows, self.da_cols = (v.astype(np.int64) for v in
-                                      np.nonzero(struct[np.ix_(self.dyn, self.alg)]))
-        self.e_tails, self.e_heads = model._f_tails, model._f_heads
-        self.e_inputs, self.e_coef = model._f_inputs, model._f_coef
+        self.ad_columns, self.da_rows, self.da_cols = _jacobian_structure(
+            c, n, self.g_rows, self.g_cols, self.alg, self.dyn)
+        f = packed.flows
+        self.e_tails, self.e_heads, self.e_inputs, self.e_coef = (f.tails, f.heads, f.inputs,
+                                                                  f.coef)
         self.vectorizes: dict[int, bool] = {}
+
+
+def _edge_parameters(model: GraphModel, pos: np.ndarray, new_position: np.ndarray):
+    """The nonlinear edge parameters, split: ``(input_only, state_params, (g_rows, g_cols,
+    g_contrib, g_slot), n_slots)``.
+
+    ``input_only``: ``(edge, function, input indices)`` of those that read inputs only
+    (evaluated once a hold); ``state_params``: ``(edge, function, gradient, getters,
+    grad_slots)`` of the others, each argument's getter ``(0, i)`` input ``i``, ``(1, k)``
+    dynamic state ``k`` (``pos``: a state's dynamic position), ``(2, s)`` sink ``s``, and per
+    state argument a gradient slot; the ``g_*`` lists give each slot's terms of ``df/dx``
+    (row, column, contribution at its ``new_position``, slot).
+    """
+    n, c = model.n_states, model.packed.contributions
+    input_only, state_params = [], []
+    g_rows, g_cols, g_contrib, g_slot = [], [], [], []
+    slot = 0
+    for j, param, is_input, idx in model.packed.nonlinear_edges_py:
+        if all(is_input):
+            input_only.append((j, param.function, idx))
+            continue
+        getters = [(0, i) if inp else ((1, int(pos[i])) if i < n else (2, i - n))
+                   for inp, i in zip(is_input, idx, strict=True)]
+        grad_slots = []
+        for k, (inp, i) in enumerate(zip(is_input, idx, strict=True)):
+            if inp or i >= n:
+                continue
+            for term in c.nonlinear[j]:
+                g_rows.append(c.rows[term])
+                g_cols.append(i)
+                g_contrib.append(new_position[term])
+                g_slot.append(slot)
+            grad_slots.append((k, slot))
+            slot += 1
+        state_params.append((j, param.function, param.gradient,
+                             [(s_, int(i)) for s_, i in getters], grad_slots))
+    return input_only, state_params, (g_rows, g_cols, g_contrib, g_slot), slot
+
+
+def _jacobian_structure(c, n: int, g_rows, g_cols, alg, dyn):
+    """The structure of ``df/dx`` among the states: which dynamic columns reach the
+    algebraic rows (positions), and where the dynamic rows read algebraic columns."""
+    struct = np.zeros((n, n), dtype=bool)
+    rows, tails, heads = c.rows, c.tails, c.heads
+    struct[rows[tails < n], tails[tails < n]] = True
+    struct[rows[heads < n], heads[heads < n]] = True
+    struct[g_rows, g_cols] = True
+    ad_columns = np.flatnonzero(struct[np.ix_(alg, dyn)].any(axis=0)).astype(np.int64)
+    da_rows, da_cols = (v.astype(np.int64) for v in np.nonzero(struct[np.ix_(dyn, alg)]))
+    return ad_columns, da_rows, da_cols
 
 
 def _generated_parameters(state_params, caps):
