@@ -108,25 +108,41 @@ class AlgebraicStates:
         ia = self.algebraic_index
         if ia.size == 0:
             return x, self.residual(x, u, xs)
-        sel, r, c = self._algebraic_layout()
-        rows, _, inverse, _ = self._pattern()
-        n_a = ia.size
+        layout = self._algebraic_layout()
         # Fast path: the algebraic rows are usually linear in the algebraic states with a
         # Jacobian that depends on the inputs and design only (g_a = G(x_d, u) + H x_a).
         # Reuse its LU factorization for this input and verify the result; fall back to
         # full Newton when the check fails.
         cached = None if warm is None else warm.lu
         if cached is not None and cached[0] == u.tobytes():
-            if self.packed.alpha_reads_algebraic:
-                alpha = None
-            elif alpha is None:
-                alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
-            f, _ = self._residual_with_scale(x, u, xs, alpha)
-            lu, piv = cached[1]
-            x[ia] -= _getrs(lu, piv, f[ia])[0]
-            f, scale = self._residual_with_scale(x, u, xs, alpha)
-            if np.all(np.abs(f[ia]) <= tol * scale[ia] + 1e-300):
+            f = self._step_with_lu(x, u, xs, cached[1], alpha, tol)
+            if f is not None:
                 return x, f
+        return self._newton(x, u, xs, layout, tol, max_iter, warm)
+
+    def _step_with_lu(self, x, u, xs, lu, alpha, tol) -> np.ndarray | None:
+        """One Newton step on the algebraic states of ``x`` (in place) with the algebraic
+        Jacobian's ``lu`` at this input; the residual there when it passes the acceptance
+        test, else None."""
+        ia = self.algebraic_index
+        if self.packed.alpha_reads_algebraic:
+            alpha = None
+        elif alpha is None:
+            alpha = self._alphas(np.concatenate([x, xs]), u, gradients=False)[0]
+        f, _ = self._residual_with_scale(x, u, xs, alpha)
+        lu, piv = lu
+        x[ia] -= _getrs(lu, piv, f[ia])[0]
+        f, scale = self._residual_with_scale(x, u, xs, alpha)
+        if np.all(np.abs(f[ia]) <= tol * scale[ia] + 1e-300):
+            return f
+        return None
+
+    def _newton(self, x, u, xs, layout, tol, max_iter, warm) -> tuple[np.ndarray, np.ndarray]:
+        """Newton's method on the algebraic states of ``x`` (in place), factorizing the
+        algebraic Jacobian at every iterate (``warm`` keeps the last LU)."""
+        ia, n_a = self.algebraic_index, self.algebraic_index.size
+        sel, r, c = layout
+        rows, _, inverse, _ = self._pattern()
         for _ in range(max_iter):
             f, (_, _, vals) = self._evaluate(x, u, xs, jacobian=True)
             values = np.bincount(inverse, weights=np.concatenate([vals, np.zeros(self.n_states)]),

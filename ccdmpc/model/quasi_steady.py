@@ -90,31 +90,42 @@ def choose_quasi_steady(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.
         fast = [i for i in np.argsort(-np.abs(values)) if np.abs(values[i]) > rate_limit]
         if not fast:
             break
+        accepted = None
         for mode in fast:
-            participation, order = by_participation(left[:, mode], right[:, mode])
-            accepted = None
-            for k in order:
-                if d[k] in keep_dynamic or d[k] in skipped or participation[k] < 0.05 * \
-                        participation.max():
-                    continue
-                trial = algebraic.copy()
-                trial[d[k]] = True
-                a = np.flatnonzero(trial)
-                if np.linalg.cond(A_full[np.ix_(a, a)]) >= max_condition:
-                    continue
-                trial_dd, trial_d = reduced_state_matrix(model, x, u, xs, trial)
-                trial_values = sla.eigvals(trial_dd)
-                trial_slow = np.sort_complex(trial_values[np.abs(trial_values) <= rate_limit])
-                if _same_spectrum(slow, trial_slow):
-                    accepted = (trial, trial_dd, trial_d)
-                    break
-                skipped.add(d[k])
+            accepted = _zero_one_state(model, (x, u, xs), algebraic, d, left[:, mode],
+                                       right[:, mode], A_full, slow, rate_limit, keep_dynamic,
+                                       skipped, max_condition)
             if accepted is not None:
                 break
-        else:
+        if accepted is None:
             break  # the remaining fast modes cannot be removed by zeroing a state
         algebraic, a_dd, d = accepted
     return np.flatnonzero(algebraic & ~model.algebraic)
+
+
+def _zero_one_state(model, point, algebraic, d, left, right, A_full, slow, rate_limit,
+                    keep_dynamic, skipped, max_condition):
+    """The state that participates most in the mode of eigenvectors ``left``, ``right``
+    and can be zeroed (not kept, not skipped, a well-conditioned algebraic block, the slow
+    spectrum ``slow`` kept): ``(algebraic, reduced state matrix, dynamic indices)`` with it
+    zeroed, or None. States tried and refused are added to ``skipped``."""
+    participation, order = by_participation(left, right)
+    for k in order:
+        if d[k] in keep_dynamic or d[k] in skipped or participation[k] < 0.05 * \
+                participation.max():
+            continue
+        trial = algebraic.copy()
+        trial[d[k]] = True
+        a = np.flatnonzero(trial)
+        if np.linalg.cond(A_full[np.ix_(a, a)]) >= max_condition:
+            continue
+        trial_dd, trial_d = reduced_state_matrix(model, *point, trial)
+        trial_values = sla.eigvals(trial_dd)
+        trial_slow = np.sort_complex(trial_values[np.abs(trial_values) <= rate_limit])
+        if _same_spectrum(slow, trial_slow):
+            return trial, trial_dd, trial_d
+        skipped.add(d[k])
+    return None
 
 
 def _same_spectrum(reference: np.ndarray, trial: np.ndarray, rtol: float = 1e-2) -> bool:
