@@ -29,18 +29,18 @@ from golden_loop import golden_metrics
 from ccdmpc.study.versions import EVALUATION_VERSION
 
 #: The evaluation version the pinned values belong to.
-PINNED_VERSION = "13"
+PINNED_VERSION = "12"
 RTOL = 1e-5
 ATOL = 1e-12  # for values that are exactly zero (J_sc)
 
 GOLDEN = {
-    1.0: {"J_st": 0.003157745600005545, "J_sc": 0.0, "J_en": 0.04661423441352801,
-          "mean_abs_speed_error_mph": 0.07627129296476007, "supplied_MJ": 0.07962338965132357,
-          "brake_MJ": 8.618227511583502e-07, "soc_delta_corr": 0.9952118640277643,
+    1.0: {"J_st": 0.003047362658833421, "J_sc": 0.0, "J_en": 0.044180861706505606,
+          "mean_abs_speed_error_mph": 0.07424219423132412, "supplied_MJ": 0.03897553876781717,
+          "brake_MJ": 8.655714790610478e-07, "soc_delta_corr": 0.9951461124916461,
           "mpc_calls": 45, "mpc_failures": 0},
-    3.0: {"J_st": 0.14425403956283955, "J_sc": 0.0, "J_en": 0.04450061648739823,
-          "mean_abs_speed_error_mph": 0.5207032773919935, "supplied_MJ": 0.0585861982264876,
-          "brake_MJ": 0.000667818723313335, "soc_delta_corr": 0.9174035893021987,
+    3.0: {"J_st": 0.14421428993693305, "J_sc": 0.0, "J_en": 0.04286930124984528,
+          "mean_abs_speed_error_mph": 0.5172736852173825, "supplied_MJ": 0.028410597155165262,
+          "brake_MJ": 0.0008140563779803929, "soc_delta_corr": 0.9199744056594135,
           "mpc_calls": 15, "mpc_failures": 0},
 }
 

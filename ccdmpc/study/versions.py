@@ -45,7 +45,7 @@ import numpy as np
 #: ``tests/test_golden_evaluation.py``) whenever a change can alter any stored evaluation's
 #: numbers: the model layer, linearization, MPC, closed loop, objectives, integrator
 #: settings' meaning, default settings that manifests do not pin. Never for a refactor.
-EVALUATION_VERSION = "13"
+EVALUATION_VERSION = "12"
 
 #: Numeric dependencies whose versions are part of the evaluation version.
 DEPENDENCIES = ("numpy", "scipy", "cvxpy", "clarabel", "numba")

@@ -90,11 +90,11 @@ def control_spec() -> ControlSpec:
 #: MPC price of the energy J_en measures (Sec. V.A: battery edges 4-6 and 8, engine edge 1),
 #: per joule: ENERGY_PRICE for engine shaft energy, EQUIVALENCE_FACTOR times it for the
 #: battery's (an ECMS equivalence factor: a joule taken from the battery must later be
-#: replaced through the engine, generator and charging losses). At 1.5 the base design ran
-#: its SOC down to 0.290 over UDDS, below its soft bound of 0.3; at 2.0 it stays above it
-#: in the default run and in reruns at rtol = atol 2e-6 ... 7e-6 (ASSUMPTIONS.md section 14).
+#: replaced through the engine, generator and charging losses). At 2.0 the base design's
+#: SOC stays above its soft bound over UDDS (at 1.5 it reaches 0.290), but the sampled
+#: designs' closed loops turn rough (ASSUMPTIONS.md section 14), so the factor is 1.5.
 ENERGY_PRICE = 1e-2
-EQUIVALENCE_FACTOR = 2.0
+EQUIVALENCE_FACTOR = 1.5
 #: Adaptive equivalence (charge sustaining): battery prices times max(0, 1 + gain (0.5 -
 #: SOC)), so 2x at SOC 0.3 and 0 at SOC 0.7. A gain of 10 kept the base design's SOC above
 #: its bound too, but tolerance reruns of the sampled designs then moved J_st by a 90th
