@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ccdmpc.problem import ProblemError, Reference, get_problem
-from ccdmpc.results.paper_figures import figure_spider, figure_total
+from ccdmpc.results.paper_figures import figure_data_path, figure_spider, figure_total
 from ccdmpc.results.paper_tables import design_table, reduction_table
 from ccdmpc.results.pareto import compromise_table, figure_pareto, front_csv
 from ccdmpc.results.spread import NOT_RUN, design_runs
@@ -87,9 +87,10 @@ def write_tables(store_path, out, names: dict | None = None,
         path.write_text(note + compromise)
         written.append(path)
     weights = studies["plant_only"].weights
-    written.append(figure_total(designs, reference, figures / "fig7b_total_objective.png"))
-    written.append(figure_spider(designs, weights, reference,
-                                 figures / "fig7a_weighted_objectives.png"))
+    for figure in (figure_total(designs, reference, figures / "fig7b_total_objective.png"),
+                   figure_spider(designs, weights, reference,
+                                 figures / "fig7a_weighted_objectives.png")):
+        written += [figure, figure_data_path(figure)]
     for role in ("pareto", "pareto_2obj"):
         study = studies[role]
         if not study.exists:

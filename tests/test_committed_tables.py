@@ -1,0 +1,87 @@
+"""The committed result tables cannot drift from the committed stores.
+
+Each committed store is copied (as committed: ``git show HEAD:...`` in a checkout, so a study
+writing to the working copy does not matter) into a temporary folder, the tables are written
+from it as ``make tables`` and ``make short-studies`` write them, and every table and every
+figure's data (the CSV beside each PNG) must equal the committed file byte for byte. The
+figures themselves are compared by the data they plot.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from ccdmpc.results.partial import partial_study_report
+from ccdmpc.results.tables import write_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: (store, output folder, study names, studies listed "so far") as the Makefile's targets.
+TARGETS = {
+    "full": ("results/studies.sqlite", "results", {}, ("plant_only",)),
+    "short": ("results/studies_short.sqlite", "results/short",
+              {"plant_only": "plant_only_short", "sequential": "sequential_short",
+               "simultaneous": "simultaneous_short", "pareto_2obj": "pareto_2obj_short"}, ()),
+}
+
+
+def _in_git() -> bool:
+    result = subprocess.run(["git", "rev-parse", "--is-inside-work-tree"], cwd=ROOT,
+                            capture_output=True, text=True, check=False)
+    return result.returncode == 0 and result.stdout.strip() == "true"
+
+
+def committed(relative: str) -> bytes | None:
+    """The committed bytes of ``relative`` (the working file outside a git checkout)."""
+    if _in_git():
+        result = subprocess.run(["git", "show", f"HEAD:{relative}"], cwd=ROOT,
+                                capture_output=True, check=False)
+        return result.stdout if result.returncode == 0 else None
+    path = ROOT / relative
+    return path.read_bytes() if path.exists() else None
+
+
+def _compared(out: Path) -> list[Path]:
+    """The tables, front CSVs and figure data a tables run writes under ``out``."""
+    return sorted([*(out / "tables").glob("*.md"), *(out / "tables").glob("*.csv"),
+                   *(out / "figures").glob("*.csv")])
+
+
+@pytest.mark.parametrize("target", sorted(TARGETS))
+def test_tables_regenerate_exactly_from_the_committed_store(target, tmp_path, monkeypatch):
+    store, out, names, so_far = TARGETS[target]
+    blob = committed(store)
+    if blob is None:
+        pytest.skip(f"{store} is not committed")
+    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / store).write_bytes(blob)
+    monkeypatch.chdir(tmp_path)  # the tables name the store by the path they are given
+    write_tables(store, Path(out), names=names or None)
+    for study in so_far:
+        partial_study_report(Path(store), study, Path(out) / "tables" / f"{study}_so_far.md")
+    written = _compared(Path(out))
+    assert written, "the tables run wrote nothing to compare"
+    for path in written:
+        relative = path.as_posix()
+        expected = committed(relative)
+        assert expected is not None, f"{relative} is written by the tables but not committed"
+        assert path.read_bytes() == expected, (
+            f"{relative} differs from the committed file: run the tables target and commit")
+
+
+def test_a_changed_table_is_caught(tmp_path, monkeypatch):
+    """The comparison is not vacuous: one changed byte in a regenerated table differs."""
+    store, out, names, _ = TARGETS["short"]
+    blob = committed(store)
+    if blob is None:
+        pytest.skip(f"{store} is not committed")
+    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / store).write_bytes(blob)
+    monkeypatch.chdir(tmp_path)
+    write_tables(store, Path(out), names=names)
+    table = Path(out) / "tables" / "table3.md"
+    table.write_text(table.read_text().replace("Table 3", "Table 3 "))
+    assert table.read_bytes() != committed(table.as_posix())
