@@ -52,6 +52,8 @@ INVOCATION_TABLE_FILES = frozenset({
     "tests/study/test_study_tables.py",
     "tests/study/test_worker_loss.py",
     "tests/test_objective_modules.py",
+    # the stores' text exports: the rows of that table, as data
+    "results/studies.jsonl",
 })
 
 
