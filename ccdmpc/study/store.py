@@ -29,6 +29,7 @@ from ccdmpc.objectives.objective import NAME
 from ccdmpc.study.store_queries import StoreQueries
 from ccdmpc.study.store_schema import (
     BUSY_TIMEOUT_MS,
+    CROSS_SCHEMA,
     PROGRESS_FIELDS,
     PROGRESS_SCHEMA,
     RERUNS_SCHEMA,
@@ -82,7 +83,8 @@ class Store(StoreQueries):
         try:
             db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
             store._check_schema(create=True)
-            db.executescript("BEGIN IMMEDIATE;" + PROGRESS_SCHEMA + RERUNS_SCHEMA + "COMMIT;")
+            db.executescript("BEGIN IMMEDIATE;" + PROGRESS_SCHEMA + RERUNS_SCHEMA + CROSS_SCHEMA
+                            + "COMMIT;")
             store.add_objective_columns(metric_names())
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = FULL")
@@ -296,6 +298,30 @@ class Store(StoreQueries):
                  code_version, settings_hash, json.dumps(design), payload["status"],
                  payload["reason"], json.dumps(payload.get("metrics") or {}, sort_keys=True),
                  float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), now()))
+            return cur.rowcount == 1
+
+    def add_cross_evaluation(self, row: Mapping, payload: Mapping) -> bool:
+        """Commit one run of a cross-evaluation (:mod:`ccdmpc.study.cross_evaluation`).
+
+        ``row`` holds the columns of ``cross_evaluations`` before ``status`` (``key``,
+        ``of_key``, ``study``, ``cycle``, ``rtol``, ``atol``, ``study_tolerance``,
+        ``source``, ``problem``, ``model_version``, ``code_version``, ``settings_hash``,
+        ``design``); ``payload`` is what :func:`ccdmpc.study.worker.run_evaluation`
+        returns. Returns False if the (``of_key``, ``key``) row was already stored.
+        """
+        names = ("key", "of_key", "study", "cycle", "rtol", "atol", "study_tolerance",
+                 "source", "problem", "model_version", "code_version", "settings_hash")
+        values = [row[n] for n in names] + [
+            json.dumps(row["design"]), payload["status"], payload["reason"],
+            json.dumps(payload.get("metrics") or {}, sort_keys=True),
+            float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), now()]
+        columns = (*names, "design", "status", "reason", "metrics", "wall_s", "worker",
+                   "created_at")
+        with self.transaction():
+            cur = self.db.execute(
+                f"INSERT INTO cross_evaluations ({', '.join(columns)}) VALUES "
+                f"({', '.join('?' * len(columns))}) ON CONFLICT(of_key, key) DO NOTHING",
+                values)
             return cur.rowcount == 1
 
     def add_members(self, study: str, generation: int, keys: list[str]) -> None:

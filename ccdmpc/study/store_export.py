@@ -53,6 +53,7 @@ IDENTITY = {
     "generations": ("study", "generation"),
     "progress": ("study", "session", "generation"),
     "reruns": ("key",),
+    "cross_evaluations": ("of_key", "key"),
 }
 
 

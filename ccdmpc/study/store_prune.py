@@ -6,7 +6,8 @@ only make the store, and every committed version of it, larger. :func:`prune_sto
 
 * every study of another evaluation version, with its members, generations, progress
   records and sessions;
-* every rerun of another evaluation version, and every rerun of an evaluation it deletes;
+* every rerun and every cross-evaluation run of another evaluation version, and every
+  one of an evaluation it deletes;
 * every evaluation of another version that no remaining study member refers to,
 
 then VACUUMs the file, so it shrinks on disk. An evaluation version is matched in full
@@ -21,6 +22,8 @@ from pathlib import Path
 
 from ccdmpc.study.store import Store, StoreError
 
+#: Tables of runs made again of a stored evaluation (``of_key``), by their identity.
+RUN_TABLES = (("reruns", ("key",)), ("cross_evaluations", ("of_key", "key")))
 #: Tables of a study's own rows, by the column that names the study.
 STUDY_TABLES = (("progress", "study"), ("generations", "study"), ("study_members", "study"),
                 ("sessions", "study"), ("studies", "name"))
@@ -45,6 +48,18 @@ def _in(db, table: str, column: str, values: list, dry_run: bool) -> int:
     return n
 
 
+def _rows(db, table: str, identity: tuple[str, ...], rows: list[tuple],
+          dry_run: bool) -> int:
+    """Count (and unless ``dry_run`` delete) the rows of ``table`` of the identities
+    ``rows`` (values of the ``identity`` columns)."""
+    if len(identity) == 1:
+        return _in(db, table, identity[0], [r[0] for r in rows], dry_run)
+    where = " AND ".join(f"{c} = ?" for c in identity)
+    if not dry_run:
+        db.executemany(f"DELETE FROM {table} WHERE {where}", rows)
+    return len(rows)
+
+
 def prune_store(path, keep: str, dry_run: bool = False) -> dict[str, int]:
     """Delete the rows of ``path`` of other evaluation versions than ``keep``; VACUUM.
 
@@ -64,11 +79,10 @@ def prune_store(path, keep: str, dry_run: bool = False) -> dict[str, int]:
     store = Store.open_readonly(path) if dry_run else Store.open(path)
     try:
         tables = store.tables()
-        with_reruns = "reruns" in tables
         if not dry_run:
             store.db.execute("BEGIN IMMEDIATE")
         try:
-            counts = _delete(store, tables, keep, with_reruns, dry_run)
+            counts = _delete(store, tables, keep, dry_run)
             if not dry_run:
                 store.db.execute("COMMIT")
         except BaseException:
@@ -83,8 +97,7 @@ def prune_store(path, keep: str, dry_run: bool = False) -> dict[str, int]:
     return counts
 
 
-def _delete(store: Store, tables: set[str], keep: str, with_reruns: bool,
-            dry_run: bool) -> dict[str, int]:
+def _delete(store: Store, tables: set[str], keep: str, dry_run: bool) -> dict[str, int]:
     """The deletions of :func:`prune_store` inside its transaction (only counted, with
     ``dry_run``)."""
     db = store.db
@@ -96,17 +109,17 @@ def _delete(store: Store, tables: set[str], keep: str, with_reruns: bool,
     stale = sorted(key for key, version in db.execute(
         "SELECT key, code_version FROM evaluations")
         if not version_matches(version, keep) and key not in kept_members)
-    stale_reruns = []
-    if with_reruns:
-        gone = set(stale)
-        stale_reruns = sorted(key for key, of_key, version in db.execute(
-            "SELECT key, of_key, code_version FROM reruns")
-            if not version_matches(version, keep) or of_key in gone)
+    gone = set(stale)
+    stale_runs = {table: sorted(tuple(row[:-2]) for row in db.execute(
+        f"SELECT {', '.join(identity)}, of_key, code_version FROM {table}")
+        if not version_matches(row[-1], keep) or row[-2] in gone)
+        for table, identity in RUN_TABLES if table in tables}
     counts = {}
     for table, column in STUDY_TABLES:
         if table in tables:
             counts[table] = _in(db, table, column, stale_studies, dry_run)
-    if with_reruns:
-        counts["reruns"] = _in(db, "reruns", "key", stale_reruns, dry_run)
+    for table, identity in RUN_TABLES:
+        if table in stale_runs:
+            counts[table] = _rows(db, table, identity, stale_runs[table], dry_run)
     counts["evaluations"] = _in(db, "evaluations", "key", stale, dry_run)
     return counts

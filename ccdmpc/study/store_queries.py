@@ -67,6 +67,23 @@ class StoreQueries:
                                "key", chunk)
         return out
 
+    def cross_evaluations(self, of_keys: Iterable[str] | None = None) -> list[dict]:
+        """Stored cross-evaluation runs of the evaluations ``of_keys`` (None: every one),
+        by evaluation key, cycle, tolerance and run key (empty for a store made before
+        the table existed)."""
+        if "cross_evaluations" not in self.tables():
+            return []
+        order = " ORDER BY of_key, cycle, rtol, atol, key"
+        if of_keys is None:
+            return self._dicts("SELECT * FROM cross_evaluations" + order)
+        keys = list(dict.fromkeys(of_keys))
+        out: list[dict] = []
+        for start in range(0, len(keys), 500):
+            chunk = keys[start:start + 500]
+            out += self._dicts(f"SELECT * FROM cross_evaluations WHERE of_key IN "
+                               f"({','.join('?' * len(chunk))})" + order, chunk)
+        return out
+
     def progress(self, study: str) -> list[dict]:
         """Progress records of a study, oldest session and generation first (empty for a
         store made before the table existed)."""

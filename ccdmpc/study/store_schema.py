@@ -46,6 +46,17 @@ Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
     wall time, worker and time. Kept apart from the evaluation cache: a rerun is no
     member of a study. Added to older stores of the same schema version when they are
     opened for writing.
+``cross_evaluations``
+    The best design of a study run on one drive cycle by itself (``ccdmpc
+    cross-evaluate``), at the study's plant tolerance or another: one row per (evaluated
+    design ``of_key``, evaluation key of the run), the key made like any evaluation's
+    (model version, evaluation version, the study's settings with the one cycle and the
+    plant tolerance, the design). Columns: the study, the cycle's name, ``rtol``,
+    ``atol``, ``study_tolerance`` (1: the study's own plant settings), ``source`` (where
+    the figures come from: ``simulated``, or the table whose row of the same key they
+    were copied from), versions, settings hash, design JSON, status, reason, every metric
+    as JSON, wall time, worker and time. Added to older stores of the same schema version
+    when they are opened for writing.
 """
 
 from __future__ import annotations
@@ -171,6 +182,31 @@ CREATE TABLE IF NOT EXISTS reruns (
     created_at TEXT NOT NULL
 );
 CREATE INDEX IF NOT EXISTS reruns_by_evaluation ON reruns(of_key);
+"""
+CROSS_SCHEMA = """
+CREATE TABLE IF NOT EXISTS cross_evaluations (
+    key TEXT NOT NULL,
+    of_key TEXT NOT NULL REFERENCES evaluations(key),
+    study TEXT NOT NULL,
+    cycle TEXT NOT NULL,
+    rtol REAL NOT NULL,
+    atol REAL NOT NULL,
+    study_tolerance INTEGER NOT NULL,
+    source TEXT NOT NULL,
+    problem TEXT NOT NULL,
+    model_version TEXT NOT NULL,
+    code_version TEXT NOT NULL,
+    settings_hash TEXT NOT NULL,
+    design TEXT NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+    reason TEXT NOT NULL,
+    metrics TEXT NOT NULL,
+    wall_s REAL NOT NULL,
+    worker TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    PRIMARY KEY (of_key, key)
+);
+CREATE INDEX IF NOT EXISTS cross_evaluations_by_key ON cross_evaluations(key);
 """
 #: Columns of a progress record (``Store.record_generation(progress=...)``).
 PROGRESS_FIELDS = ("n_generations", "n_evaluations", "n_planned", "n_simulated",

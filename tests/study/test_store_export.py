@@ -20,7 +20,7 @@ from ccdmpc.study.optimize import run_study
 from ccdmpc.study.store import StoreError
 
 TABLES = ("meta", "studies", "sessions", "evaluations", "study_members", "generations",
-          "progress", "reruns")
+          "progress", "reruns", "cross_evaluations")
 
 
 def rows(store: Path) -> dict:

@@ -48,6 +48,15 @@ def rerun(store, key, of_key, version):
                     payload={"status": "ok", "reason": "", "metrics": {}})
 
 
+def cross(store, key, of_key, version):
+    store.add_cross_evaluation(
+        {"key": key, "of_key": of_key, "study": "any", "cycle": "c", "rtol": 1e-5,
+         "atol": 1e-5, "study_tolerance": 1, "source": "simulated", "problem": "toy",
+         "model_version": "m", "code_version": version, "settings_hash": "t",
+         "design": {"plant": {}, "controller": {}}},
+        {"status": "ok", "reason": "", "metrics": {}})
+
+
 @pytest.fixture
 def two_versions(tmp_path):
     path = tmp_path / "s.sqlite"
@@ -62,6 +71,10 @@ def two_versions(tmp_path):
     rerun(store, "r-kept", "n1", NEW)       # stays
     rerun(store, "r-stale", "n2", OLD)      # another version: goes
     rerun(store, "r-of-old", "o1", NEW)     # its evaluation goes, so does it
+    cross(store, "c-kept", "n1", NEW)       # stays
+    cross(store, "c-kept", "n2", NEW)       # the same run of another design: stays
+    cross(store, "c-stale", "n1", OLD)      # another version: goes
+    cross(store, "c-of-old", "o2", NEW)     # its evaluation goes, so does it
     store.close()
     return path
 
@@ -83,6 +96,8 @@ def test_prune_keeps_the_version_and_everything_it_uses(two_versions, capsys):
     assert sorted(table(two_versions, "SELECT key, code_version FROM evaluations")) == [
         ("n1", NEW), ("n2", NEW)]
     assert sorted(table(two_versions, "SELECT key FROM reruns")) == [("r-kept",)]
+    assert sorted(table(two_versions, "SELECT key, of_key FROM cross_evaluations")) == [
+        ("c-kept", "n1"), ("c-kept", "n2")]
     for name in ("study_members", "generations", "progress", "sessions"):
         assert {r[0] for r in table(two_versions, f"SELECT study FROM {name}")} == {"new"}
     assert len(table(two_versions, "SELECT * FROM sessions")) == 2
@@ -96,7 +111,8 @@ def test_dry_run_counts_and_writes_nothing(two_versions):
     counted = prune_store(two_versions, NEW, dry_run=True)
     assert hashlib.sha256(two_versions.read_bytes()).hexdigest() == digest
     assert counted == {"progress": 1, "generations": 1, "study_members": 3, "sessions": 1,
-                       "studies": 1, "reruns": 2, "evaluations": 4}
+                       "studies": 1, "reruns": 2, "cross_evaluations": 2,
+                       "evaluations": 4}
     assert prune_store(two_versions, NEW) == counted
     assert prune_store(two_versions, NEW) == dict.fromkeys(counted, 0)  # nothing left to do
 
@@ -121,7 +137,8 @@ def test_the_export_follows_a_prune_with_delete_lines(two_versions, tmp_path):
     assert summary["evaluations"] == {"put": 0, "delete": 4}
     rebuilt = tmp_path / "rebuilt.sqlite"
     import_store(export, rebuilt)
-    for name in ("studies", "evaluations", "reruns", "study_members", "sessions"):
+    for name in ("studies", "evaluations", "reruns", "cross_evaluations", "study_members",
+                 "sessions"):
         assert sorted(table(rebuilt, f"SELECT * FROM {name}")) == sorted(
             table(two_versions, f"SELECT * FROM {name}")), name
 
