@@ -76,9 +76,11 @@ def rerun_manifest(manifest: StudyManifest, tolerance: float) -> StudyManifest:
     return dataclasses.replace(manifest, plant=plant)
 
 
-def _checked_manifest(record: dict, row: dict, code: str, model_versions: dict
-                      ) -> tuple[StudyManifest | None, str]:
-    """The study's manifest if the design may be rerun with it, else (None, why not)."""
+def checked_manifest(record: dict, row: dict, code: str, model_versions: dict
+                     ) -> tuple[StudyManifest | None, str]:
+    """The manifest of the study of ``record`` if its stored design ``row`` may be run again
+    with it (by this code: evaluation version ``code``; ``model_versions`` caches the model
+    version of each problem), else (None, why not)."""
     if row["code_version"] != code:
         return None, (f"evaluated by evaluation version {row['code_version']}, this code is "
                       f"{code} (rerun the study first)")
@@ -114,7 +116,7 @@ def plan_reruns(store_path, names: dict | None = None,
             plan.skipped[role] = "not in the store"
             continue
         study = studies[study_of(role)]
-        manifest, why = _checked_manifest(study.record, row, code, model_versions)
+        manifest, why = checked_manifest(study.record, row, code, model_versions)
         if manifest is None:
             plan.skipped[role] = why
             continue
