@@ -18,6 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ccdmpc.problem import ProblemError, Reference, get_problem
+from ccdmpc.results.cross_report import write_cross_report
 from ccdmpc.results.paper_figures import figure_spider, figure_total
 from ccdmpc.results.paper_tables import design_table, reduction_table
 from ccdmpc.results.pareto import compromise_table, figure_pareto, front_csv
@@ -39,8 +40,9 @@ def problem_reference(problem: str | None) -> Reference | None:
 
 def write_tables(store_path, out, names: dict | None = None,
                  reference: Reference | None = None) -> list[Path]:
-    """Write ``out/tables/table{3,4,5}.md``, ``pareto_compromise.md``, the fronts' CSVs and
-    ``out/figures/*.png``; returns the paths.
+    """Write ``out/tables/table{3,4,5}.md``, ``pareto_compromise.md``, the fronts' CSVs,
+    ``out/figures/*.png`` and, with a robust study (role ``robust`` of ``names``) in the
+    store, ``out/robust.md`` (:mod:`ccdmpc.results.cross_report`); returns the paths.
 
     ``reference``: the published figures to print beside ours (default: those of the
     stored studies' problem). The reruns of the reported designs are read from the store's
@@ -54,13 +56,12 @@ def write_tables(store_path, out, names: dict | None = None,
     reported = {**designs, **{role: p.row if p else None for role, p in picks.items()}}
     with StoreReader(store_path) as reader:
         runs = design_runs(reported, reader.reruns(r["key"] for r in reported.values() if r))
-    problem = next((s.record["problem"] for s in studies.values() if s.exists), None)
     if reference is None:
-        reference = problem_reference(problem)
+        reference = problem_reference(next((s.record["problem"] for s in studies.values()
+                                            if s.exists), None))
     tables, figures = out / "tables", out / "figures"
-    tables.mkdir(parents=True, exist_ok=True)
-    figures.mkdir(parents=True, exist_ok=True)
-    written = []
+    for folder in (tables, figures):
+        folder.mkdir(parents=True, exist_ok=True)
     note = (f"From store `{store_path}`. Best = lowest J_tot (m = 4), the objective the GA "
             "minimizes; J_tot rows with m = 1 are what the paper reports. Each of our "
             "objectives and mean errors: the stored run, then [min, max] over it and its "
@@ -80,7 +81,7 @@ def write_tables(store_path, out, names: dict | None = None,
         studies, reference, runs, TOLERANCES, order=(("simultaneous", "sequential"),)))
     t5 = tables / "table5.md"
     t5.write_text(note + reduction_table(designs, reference, runs))
-    written += [t3, t4, t5]
+    written = [t3, t4, t5]
     compromise = compromise_table(picks, runs, TOLERANCES)
     if compromise is not None:
         path = tables / "pareto_compromise.md"
@@ -90,11 +91,8 @@ def write_tables(store_path, out, names: dict | None = None,
     written.append(figure_total(designs, reference, figures / "fig7b_total_objective.png"))
     written.append(figure_spider(designs, weights, reference,
                                  figures / "fig7a_weighted_objectives.png"))
-    for role in ("pareto", "pareto_2obj"):
-        study = studies[role]
-        if not study.exists:
-            continue
-        fig = figure_pareto(study, designs, figures / f"{role}_front.png")
-        csv_path = front_csv(study, tables / f"{role}_front.csv")
+    for role in (r for r in ("pareto", "pareto_2obj") if studies[r].exists):
+        fig = figure_pareto(studies[role], designs, figures / f"{role}_front.png")
+        csv_path = front_csv(studies[role], tables / f"{role}_front.csv")
         written += [p for p in (fig, csv_path) if p is not None]
-    return written
+    return written + (write_cross_report(store_path, out, names) or [])
