@@ -15,13 +15,15 @@ from ccdmpc.closedloop.cycle import CycleError
 from ccdmpc.graph.errors import ModelDeclarationError
 from ccdmpc.problem import ProblemError
 from ccdmpc.results.explore import ExploreError
+from ccdmpc.study.cross_evaluation import CrossEvaluationError
 from ccdmpc.study.executors import ExecutionError
 from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.reader import ROLES, StoreReader
 from ccdmpc.study.resimulate import ResimulationError
 from ccdmpc.study.store import StoreError
 
 USER_ERRORS = (ManifestError, CycleError, ProblemError, ModelDeclarationError, StoreError,
-               ExploreError, ResimulationError)
+               ExploreError, ResimulationError, CrossEvaluationError)
 
 
 class OutputError(ValueError):
@@ -38,6 +40,11 @@ def ensure_writable(folder: str | Path) -> Path:
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
         raise OutputError(f"{folder}: output folder is not writable")
     return folder
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 1:
+        raise OutputError(f"--workers must be >= 1, got {workers}")
 
 
 def _cmd_model(args) -> int:
@@ -67,8 +74,7 @@ def _cmd_run_main(args) -> int:
 def _cmd_optimize(args) -> int:
     from ccdmpc.study.optimize import run_study
 
-    if args.workers is not None and args.workers < 1:
-        raise OutputError(f"--workers must be >= 1, got {args.workers}")
+    _check_workers(args.workers)
     run_study(args.manifest, resume=args.resume, workers=args.workers, store_path=args.store,
               progress=not args.quiet)
     return 0
@@ -76,12 +82,13 @@ def _cmd_optimize(args) -> int:
 
 def _cmd_tables(args) -> int:
     from ccdmpc.results.tables import write_tables
-    from ccdmpc.study.reader import StoreReader
 
     StoreReader(args.store).close()  # a missing or foreign store: nothing written
     out = ensure_writable(args.out)
-    for path in write_tables(args.store, out, names=_study_names(args)):
-        print(f"wrote {path}")
+    written = write_tables(args.store, out, names=_study_names(args))
+    print("\n".join(f"wrote {path}" for path in written))
+    if out / "robust.md" not in written:  # the cross-evaluation report
+        print(f"{out / 'robust.md'}: not run (study {args.robust!r} is not in the store)")
     from ccdmpc.results.partial import partial_study_report
 
     for study in args.so_far:
@@ -128,17 +135,9 @@ def _cmd_status(args) -> int:
 
 
 def _cmd_export_store(args) -> int:
-    from ccdmpc.study.store_export import export_store
+    from ccdmpc.study.store_export import export_store, summary_line
 
-    summary = export_store(args.store, args.out)
-    if not summary:
-        print(f"{args.out} is up to date with {args.store}")
-        return 0
-    parts = [f"{table} " + ", ".join(([str(n["put"])] if n["put"] else [])
-                                     + ([f"{n['delete']} deleted"] if n["delete"] else []))
-             for table, n in summary.items()]
-    total = sum(n["put"] + n["delete"] for n in summary.values())
-    print(f"appended {total} lines to {args.out}: " + ", ".join(parts))
+    print(summary_line(export_store(args.store, args.out), args.store, args.out))
     return 0
 
 
@@ -152,67 +151,58 @@ def _cmd_import_store(args) -> int:
 
 
 def _cmd_prune_store(args) -> int:
-    from ccdmpc.study.store_prune import prune_store
-    from ccdmpc.study.versions import evaluation_version
+    from ccdmpc.study.store_prune import prune_lines
 
-    keep = evaluation_version() if args.keep_version == "current" else args.keep_version
-    before = Path(args.store).stat().st_size if Path(args.store).is_file() else 0
-    counts = prune_store(args.store, keep, dry_run=args.dry_run)
-    verb = "would delete" if args.dry_run else "deleted"
-    print(f"{args.store}: kept evaluation version {keep}; {verb} "
-          + ", ".join(f"{table} {n}" for table, n in counts.items()))
-    if not args.dry_run and any(counts.values()):
-        print(f"{args.store}: {before / 1024:.0f} KiB -> "
-              f"{Path(args.store).stat().st_size / 1024:.0f} KiB (vacuumed)")
+    print("\n".join(prune_lines(args.store, args.keep_version, dry_run=args.dry_run)))
     return 0
 
 
-def _cmd_reruns(args) -> int:
-    from ccdmpc.study.reader import StoreReader
-    from ccdmpc.study.reruns import TOLERANCES, describe, plan_reruns, run_reruns
-
-    if args.workers < 1:
-        raise OutputError(f"--workers must be >= 1, got {args.workers}")
-    tolerances = tuple(args.tolerances or TOLERANCES)
+def _run_arguments(args, default_tolerances) -> tuple[float, ...]:
+    """Check --workers, --tolerances and --store; returns the tolerances."""
+    _check_workers(args.workers)
+    tolerances = tuple(args.tolerances or default_tolerances)
     if min(tolerances) <= 0:
         raise OutputError(f"--tolerances: expected numbers > 0, got {list(tolerances)}")
-    StoreReader(args.store).close()  # a missing or foreign store: one line, nothing run
-    plan = plan_reruns(args.store, _study_names(args), tolerances)
+    StoreReader(args.store).close()
+    return tolerances
+
+
+def _cmd_reruns(args) -> int:
+    from ccdmpc.study.reruns import TOLERANCES, describe, plan_reruns, run_reruns
+
+    plan = plan_reruns(args.store, _study_names(args), _run_arguments(args, TOLERANCES))
     print("\n".join(describe(plan)))
     if not args.dry_run:
         print(f"ran {run_reruns(plan, workers=args.workers)} reruns")
     return 0
 
 
+def _cmd_cross_evaluate(args) -> int:
+    from ccdmpc.study import cross_evaluation as cross
+
+    plan = cross.plan_cross_evaluation(args.store, args.studies or cross.STUDIES, args.cycles,
+                                       _run_arguments(args, cross.TOLERANCES))
+    print("\n".join(cross.describe(plan)))
+    if not args.dry_run:
+        cross.run_cross_evaluation(plan, workers=args.workers)
+    return 0
+
+
 def _study_names(args) -> dict:
-    return {role: getattr(args, role) for role in
-            ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj")}
+    return {role: getattr(args, role, None) for role in (*ROLES, "robust")}
 
 
 def _cmd_robustness(args) -> int:
     import time
 
-    from ccdmpc.results.robustness_report import divergence_lines, write_report
+    from ccdmpc.results.robustness_report import divergence_lines, report_header, write_report
     from ccdmpc.study.robustness import load_manifest, run_all
-    from ccdmpc.study.versions import EVALUATION_VERSION
 
     manifest = load_manifest(args.manifest)
     out = ensure_writable(args.out)
     t0 = time.perf_counter()
     records = run_all(manifest, out, workers=args.workers)
-    wall = time.perf_counter() - t0
-    evaluation_s = sum(r["figures"]["process_wall_s"] for r in records.values())
-    header = [
-        "# Roughness of the closed-loop evaluation", "",
-        f"Written by `ccdmpc robustness {args.manifest}` (`make robustness`) from the runs "
-        f"in `{out}/runs/`, evaluation version {EVALUATION_VERSION}, {manifest.cycle} in "
-        f"full. {len(records)} closed loops: the {len(manifest.designs)} designs of "
-        f"`{manifest.path.parent.name}/{manifest.path.with_name('designs.csv').name}` at the "
-        f"plant's default rtol = atol = 1e-5 and rerun at "
-        f"{', '.join(f'{t:g}' for t in manifest.tolerances)}, then the phi_3 sweeps.",
-        f"Their evaluations took {evaluation_s / 3600:.2f} h of worker time in all "
-        f"(about {evaluation_s / 3600 / manifest.workers:.2f} h on {manifest.workers} "
-        f"workers); this invocation ran for {wall / 60:.1f} min."]
+    header = report_header(manifest, args.manifest, out, records, time.perf_counter() - t0)
     extra = divergence_lines(out / "runs", manifest.divergence_designs,
                              manifest.divergence_tolerance)
     met = write_report(out / "runs", Path(args.report), header, extra)
@@ -227,8 +217,7 @@ def _cmd_validate_cycles(args) -> int:
     from ccdmpc.study.cycle_validation import run_all
     from ccdmpc.study.cycle_validation_manifest import load_cycle_validation
 
-    if args.workers is not None and args.workers < 1:
-        raise OutputError(f"--workers must be >= 1, got {args.workers}")
+    _check_workers(args.workers)
     if args.until is not None and not args.until > 0:
         raise OutputError(f"--until must be > 0, got {args.until}")
     manifest = load_cycle_validation(args.manifest)
@@ -244,8 +233,17 @@ def _cmd_validate_cycles(args) -> int:
     return 0
 
 
-def _role_options(parser: argparse.ArgumentParser) -> None:
-    for role in ("plant_only", "sequential", "simultaneous", "pareto", "pareto_2obj"):
+def _run_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--store", default="results/studies.sqlite")
+    parser.add_argument("--tolerances", nargs="+", type=float, metavar="TOL",
+                        help="plant rtol = atol of the reruns (default 2e-6 3e-6 5e-6 7e-6)")
+    parser.add_argument("--workers", type=int, default=2, help="closed loops at a time")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list the runs, stored or to run, and run nothing")
+
+
+def _role_options(parser: argparse.ArgumentParser, extra: tuple[str, ...] = ()) -> None:
+    for role in (*ROLES, *extra):
         parser.add_argument(f"--{role.replace('_', '-')}", dest=role, default=role,
                             help=f"name of the {role.replace('_', '-')} study (default "
                                  f"{role})")
@@ -292,19 +290,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectories", action="store_true",
                    help="also re-simulate the best designs: OUT/trajectories/*/ CSVs and "
                         "Figs. 5-6 (one closed loop per design)")
-    _role_options(p)
+    _role_options(p, ("robust",))
     p.set_defaults(func=_cmd_tables)
 
     p = sub.add_parser("reruns", help="rerun every design the tables report with the plant "
                        "at other tolerances, into the store (resumable)")
-    p.add_argument("--store", default="results/studies.sqlite")
-    p.add_argument("--tolerances", nargs="+", type=float, metavar="TOL",
-                   help="plant rtol = atol of the reruns (default 2e-6 3e-6 5e-6 7e-6)")
-    p.add_argument("--workers", type=int, default=2, help="closed loops at a time")
-    p.add_argument("--dry-run", action="store_true",
-                   help="list the reruns, stored or to run, and run nothing")
+    _run_options(p)
     _role_options(p)
     p.set_defaults(func=_cmd_reruns)
+
+    p = sub.add_parser("cross-evaluate", help="run the best design of each study on each "
+                       "drive cycle alone, at its plant tolerance and four reruns, into the "
+                       "store (resumable; the report: ccdmpc tables)")
+    _run_options(p)
+    p.add_argument("--studies", nargs="+", metavar="STUDY", help="the studies (default "
+                   "plant_only sequential simultaneous robust)")
+    p.add_argument("--cycles", nargs="+", metavar="CYCLE", help="built-in names or CSV "
+                   "paths (default udds hwfet us06)")
+    p.set_defaults(func=_cmd_cross_evaluate)
 
     p = sub.add_parser("export-store", help="append the store's new and changed rows to a "
                        "text export (JSON lines)")
@@ -384,12 +387,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (*USER_ERRORS, OutputError) as exc:
+    except (*USER_ERRORS, OutputError, ExecutionError) as exc:
         print(f"ccdmpc: error: {exc}", file=sys.stderr)
-        return 2
-    except ExecutionError as exc:
-        print(f"ccdmpc: error: {exc}", file=sys.stderr)
-        return 1
+        return 1 if isinstance(exc, ExecutionError) else 2
     except KeyboardInterrupt:
         print("ccdmpc: interrupted", file=sys.stderr)
         return 130

@@ -189,6 +189,27 @@ def sweep_lines(runs: dict[str, dict]) -> tuple[list[str], bool]:
     return lines, ok_all
 
 
+def report_header(manifest, manifest_path, out: Path, records: dict, wall_s: float
+                  ) -> list[str]:
+    """Title and provenance of the report of ``ccdmpc robustness`` over ``records`` (its
+    runs by name) of ``manifest`` (:class:`ccdmpc.study.robustness.RobustnessManifest`),
+    whose invocation ran for ``wall_s`` seconds."""
+    from ccdmpc.study.versions import EVALUATION_VERSION
+
+    evaluation_s = sum(r["figures"]["process_wall_s"] for r in records.values())
+    return [
+        "# Roughness of the closed-loop evaluation", "",
+        f"Written by `ccdmpc robustness {manifest_path}` (`make robustness`) from the runs "
+        f"in `{out}/runs/`, evaluation version {EVALUATION_VERSION}, {manifest.cycle} in "
+        f"full. {len(records)} closed loops: the {len(manifest.designs)} designs of "
+        f"`{manifest.path.parent.name}/{manifest.path.with_name('designs.csv').name}` at the "
+        f"plant's default rtol = atol = 1e-5 and rerun at "
+        f"{', '.join(f'{t:g}' for t in manifest.tolerances)}, then the phi_3 sweeps.",
+        f"Their evaluations took {evaluation_s / 3600:.2f} h of worker time in all "
+        f"(about {evaluation_s / 3600 / manifest.workers:.2f} h on {manifest.workers} "
+        f"workers); this invocation ran for {wall_s / 60:.1f} min."]
+
+
 def write_report(runs_folder: Path, out: Path, header: list[str],
                  extra: list[str] = ()) -> bool:
     """Write the report; True when every target of the pooled and sweep checks is met."""

@@ -237,6 +237,18 @@ def export_store(store_path, out_path) -> dict[str, dict[str, int]]:
     return summary
 
 
+def summary_line(summary: dict[str, dict[str, int]], store_path, out_path) -> str:
+    """What :func:`export_store` of ``store_path`` appended to ``out_path`` (its
+    ``summary``), in one line."""
+    if not summary:
+        return f"{out_path} is up to date with {store_path}"
+    parts = [f"{table} " + ", ".join(([str(n["put"])] if n["put"] else [])
+                                     + ([f"{n['delete']} deleted"] if n["delete"] else []))
+             for table, n in summary.items()]
+    total = sum(n["put"] + n["delete"] for n in summary.values())
+    return f"appended {total} lines to {out_path}: " + ", ".join(parts)
+
+
 def _insert(db: sqlite3.Connection, table: str, rows: list[dict], where: Path) -> None:
     have = [r[1] for r in db.execute(f"PRAGMA table_info({table})")]
     for row in rows:

@@ -123,3 +123,22 @@ def _delete(store: Store, tables: set[str], keep: str, dry_run: bool) -> dict[st
             counts[table] = _rows(db, table, identity, stale_runs[table], dry_run)
     counts["evaluations"] = _in(db, "evaluations", "key", stale, dry_run)
     return counts
+
+
+def prune_lines(path, keep: str, dry_run: bool = False) -> list[str]:
+    """:func:`prune_store` of ``path``, and what it did in lines of text (the counts; the
+    file's size before and after, when it shrank); ``keep`` may be ``current``, this
+    code's evaluation version."""
+    from ccdmpc.study.versions import evaluation_version
+
+    keep = evaluation_version() if keep == "current" else keep
+    path = Path(path)
+    before = path.stat().st_size if path.is_file() else 0
+    counts = prune_store(path, keep, dry_run=dry_run)
+    verb = "would delete" if dry_run else "deleted"
+    lines = [f"{path}: kept evaluation version {keep}; {verb} "
+             + ", ".join(f"{table} {n}" for table, n in counts.items())]
+    if not dry_run and any(counts.values()):
+        lines.append(f"{path}: {before / 1024:.0f} KiB -> {path.stat().st_size / 1024:.0f} "
+                     "KiB (vacuumed)")
+    return lines
