@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 .PHONY: run validation test test-all bench tables short-studies studies export reruns prune \
-	robustness lint docs clean clean-numba bev-validation
+	cross-evaluation robustness lint docs clean clean-numba bev-validation
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -43,8 +43,9 @@ BENCH_ARGS ?=
 bench: $(STAMP)
 	$(PY) benchmarks/run_benchmarks.py --out results/benchmarks.md $(BENCH_ARGS)
 
-# Tables 3-5, the fronts' compromise picks and Fig. 7 from the store: only reads it (the
-# reruns' ranges come from `make reruns`; cells without them say "reruns not run").
+# Tables 3-5, the fronts' compromise picks and Fig. 7 from the store, and results/robust.md
+# (the cross-evaluation) when the store has the robust study: only reads it (the reruns'
+# ranges come from `make reruns` and `make cross-evaluation`; cells without them say so).
 tables: $(STAMP)
 	$(PY) -m ccdmpc.cli tables --so-far plant_only
 
@@ -74,6 +75,14 @@ export: $(STAMP)
 # into the store (resumable; 24 full-UDDS closed loops at most), then the export.
 reruns: $(STAMP)
 	$(PY) -m ccdmpc.cli reruns --store $(STORE); status=$$?; \
+	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
+
+# The best designs of plant_only, sequential, simultaneous and robust (each study finished)
+# each on UDDS, HWFET and US06 alone, at the studies' plant tolerance and rerun at 2e-6,
+# 3e-6, 5e-6 and 7e-6, into the store (resumable; 60 closed loops at most, those the store
+# holds under the same key copied), then the export; the report: make tables.
+cross-evaluation: $(STAMP)
+	$(PY) -m ccdmpc.cli cross-evaluate --store $(STORE); status=$$?; \
 	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
 
 # Take the rows of other evaluation versions than this code's out of the store (VACUUM),
