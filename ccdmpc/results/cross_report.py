@@ -112,9 +112,10 @@ def read_cross(store_path, names: dict | None = None) -> dict[str, CrossDesign]:
 
 
 def report_cycles(designs: dict[str, CrossDesign]) -> list[str]:
-    """The cycles of the stored runs: :data:`CYCLES` first, then the others by name."""
+    """The cycles reported: :data:`CYCLES` (stored runs or not), then the other cycles of
+    the stored runs by name."""
     found = {c for d in designs.values() for c in d.runs}
-    return [c for c in CYCLES if c in found] + sorted(found - set(CYCLES))
+    return [*CYCLES, *sorted(found - set(CYCLES))]
 
 
 def home_cycle(designs: dict[str, CrossDesign]) -> str | None:
@@ -338,7 +339,7 @@ def cross_report(designs: dict[str, CrossDesign], store_path, figure: str | None
         lines += ["", f"![J_st and J_en of each design on each cycle]({figure})"]
     for cycle in cycles:
         lines += ["", f"## {cycle}", "", *cycle_table(designs, cycle)]
-    if not cycles:
+    if not any(d.runs for d in designs.values()):
         lines += ["", "No cross-evaluation run of these designs is stored: run `ccdmpc "
                       "cross-evaluate` (`make cross-evaluation`)."]
     return "\n".join(lines) + "\n"
