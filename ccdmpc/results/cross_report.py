@@ -8,7 +8,10 @@ studies on one cycle, and the robust study over several); per cycle, each design
 J_sc, J_en, J_tot (m = 4), mean speed error and worst bound violation, each as the run
 at the study's plant tolerance followed by its [min, max] over that run and the
 successful reruns at other tolerances, as the tables of :mod:`ccdmpc.results.spread`
-write them. A run counts only if it is of its design's evaluation and model version.
+write them. Units: the objectives are dimensionless (scaled as in Eqs. 5-8), the mean
+speed error is in mph, a violation in the unit of its bounded state (a temperature's, a
+state of charge's), with the bound's name. A run counts only if it is of its design's
+evaluation and model version.
 
 Two statements close it, each with its numbers and whether the ranges separate
 (:func:`ccdmpc.results.spread.separation`): what the simultaneous study's design (found
@@ -34,7 +37,8 @@ from ccdmpc.study.reader import StoreReader
 ROLES = ("plant_only", "sequential", "simultaneous", "robust")
 #: How the report names each design.
 TITLES = {**{r: STUDY_TITLES[r] for r in ROLES[:3]}, "robust": "Robust CCD-MPC"}
-#: The per-cycle figures of each design: (metric key, column title).
+#: The per-cycle figures of each design: (metric key, column title); the objectives are
+#: dimensionless, the mean error is in mph.
 METRICS = (("J_st", "J_st"), ("J_sc", "J_sc"), ("J_en", "J_en"),
            (MINIMIZED_TOTAL, "J_tot (m = 4)"),
            ("mean_abs_speed_error_mph", "mean abs speed error (mph)"))
@@ -139,7 +143,9 @@ def worst_bound(runs: DesignRuns) -> str | None:
 
 
 def cell(design: CrossDesign, cycle: str, metric: str) -> str:
-    """One figure of a design on a cycle: ``value [min, max]``, or why there is none."""
+    """One figure of a design on a cycle: ``value [min, max]``, or why there is none
+    (``metric`` ``"worst"``: the worst bound violation, in its state's unit, and the
+    bound's name)."""
     if design.row is None:
         return "-"
     runs = design.runs.get(cycle)
@@ -158,7 +164,8 @@ def cell(design: CrossDesign, cycle: str, metric: str) -> str:
 
 def cycle_table(designs: dict[str, CrossDesign], cycle: str) -> list[str]:
     """The designs' figures on ``cycle``, one row each, and a note per design."""
-    heads = ["design", "study", *(title for _, title in METRICS), "worst violation"]
+    heads = ["design", "study", *(title for _, title in METRICS),
+             "worst violation (its state's unit)"]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     notes = []
     for d in designs.values():
