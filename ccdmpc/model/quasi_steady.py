@@ -23,7 +23,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from ccdmpc.graph.nonlinear import Nonlinear
-from ccdmpc.model.elimination import by_participation, eliminated_block
+from ccdmpc.model.elimination import eliminated_block
+from ccdmpc.model.fast_modes import make_fast_modes_quasi_steady
 from ccdmpc.model.graph_model import GraphModel
 
 
@@ -76,44 +77,23 @@ def choose_quasi_steady(model: GraphModel, x: np.ndarray, u: np.ndarray, xs: np.
     """
     if not fastest_time_constant_s > 0:
         raise ValueError("fastest_time_constant_s must be > 0")
-    algebraic = model.algebraic.copy()
     rate_limit = 1.0 / fastest_time_constant_s
     _, jx, _, _ = model.residual_and_jacobian(x, u, xs)
-    A_full = jx.toarray()
-    a_dd, d = reduced_state_matrix(model, x, u, xs, algebraic)
+    a_dd, _ = reduced_state_matrix(model, x, u, xs, model.algebraic)
     values = sla.eigvals(a_dd)
     slow = np.sort_complex(values[np.abs(values) <= rate_limit])
-    candidate = constant_parameter_vertices(model)
-    skipped: set[int] = {int(i) for i in np.flatnonzero(~candidate)}
-    while True:
-        values, left, right = sla.eig(a_dd, left=True, right=True)
-        fast = [i for i in np.argsort(-np.abs(values)) if np.abs(values[i]) > rate_limit]
-        if not fast:
-            break
-        for mode in fast:
-            participation, order = by_participation(left[:, mode], right[:, mode])
-            accepted = None
-            for k in order:
-                if d[k] in keep_dynamic or d[k] in skipped or participation[k] < 0.05 * \
-                        participation.max():
-                    continue
-                trial = algebraic.copy()
-                trial[d[k]] = True
-                a = np.flatnonzero(trial)
-                if np.linalg.cond(A_full[np.ix_(a, a)]) >= max_condition:
-                    continue
-                trial_dd, trial_d = reduced_state_matrix(model, x, u, xs, trial)
-                trial_values = sla.eigvals(trial_dd)
-                trial_slow = np.sort_complex(trial_values[np.abs(trial_values) <= rate_limit])
-                if _same_spectrum(slow, trial_slow):
-                    accepted = (trial, trial_dd, trial_d)
-                    break
-                skipped.add(d[k])
-            if accepted is not None:
-                break
-        else:
-            break  # the remaining fast modes cannot be removed by zeroing a state
-        algebraic, a_dd, d = accepted
+
+    def keeps_the_slow_spectrum(trial_dd: np.ndarray) -> bool:
+        trial_values = sla.eigvals(trial_dd)
+        return _same_spectrum(slow, np.sort_complex(trial_values[np.abs(trial_values)
+                                                                 <= rate_limit]))
+
+    skipped = set(keep_dynamic) | {int(i) for i in
+                                   np.flatnonzero(~constant_parameter_vertices(model))}
+    algebraic = make_fast_modes_quasi_steady(
+        lambda trial: reduced_state_matrix(model, x, u, xs, trial), model.algebraic,
+        jx.toarray(), lambda value: np.abs(value) > rate_limit, max_condition,
+        participation_floor=0.05, skip=skipped, accept=keeps_the_slow_spectrum)
     return np.flatnonzero(algebraic & ~model.algebraic)
 
 

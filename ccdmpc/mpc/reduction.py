@@ -14,6 +14,7 @@ import scipy.linalg as sla
 
 from ccdmpc.linearization.linearize import LinearModel
 from ccdmpc.model.elimination import by_participation, eliminated_block
+from ccdmpc.model.fast_modes import make_fast_modes_quasi_steady
 
 
 def reduced_euler_map(lin: LinearModel, algebraic: np.ndarray, dt: float):
@@ -81,36 +82,14 @@ def choose_time_scale_reduction(lin: LinearModel, fastest_time_s: float,
     """Algebraic mask of a prediction model with no mode faster than ``fastest_time_s``.
 
     One at a time, the state that participates most in the fastest remaining mode (of the
-    algebraic-eliminated continuous linearization) is made quasi-steady; states in
-    ``keep_dynamic`` never are. Slow modes, such as a lightly damped engine-generator
-    oscillation, are kept: this is a time-scale separation, not a stability fix.
+    algebraic-eliminated continuous linearization) is made quasi-steady
+    (:func:`ccdmpc.model.fast_modes.make_fast_modes_quasi_steady`, here with states below a
+    tenth of a mode's largest participation left alone and the algebraic block's condition
+    number below 1e12); states in ``keep_dynamic`` never are. Slow modes, such as a lightly
+    damped engine-generator oscillation, are kept: this is a time-scale separation, not a
+    stability fix.
     """
-    alg = np.asarray(plant_algebraic, dtype=bool).copy()
-    keep = set(int(i) for i in keep_dynamic)
-    stuck: set[int] = set()  # modes owned by kept states: left alone
-    while True:
-        F, d = reduced_continuous_matrix(lin, alg)
-        if d.size == 0:
-            return alg
-        lam, vl, vr = sla.eig(F, left=True, right=True)
-        order = np.argsort(-np.abs(lam))
-        candidates = [k for k in order if abs(lam[k]) * fastest_time_s > 1.0]
-        for mode in candidates:
-            participation, order = by_participation(vl[:, mode], vr[:, mode])
-            chosen = None
-            for k in order:
-                if participation[k] < 0.1 * participation.max():
-                    break  # the mode's own states are kept: leave the mode alone
-                if int(d[k]) in keep or int(d[k]) in stuck:
-                    continue
-                trial = alg.copy()
-                trial[int(d[k])] = True
-                a = np.flatnonzero(trial)
-                if np.linalg.cond(lin.A[a][:, a].toarray()) < 1e12:  # stays solvable
-                    chosen = int(d[k])
-                    break
-            if chosen is not None:
-                alg[chosen] = True
-                break
-        else:
-            return alg
+    return make_fast_modes_quasi_steady(
+        lambda algebraic: reduced_continuous_matrix(lin, algebraic), plant_algebraic,
+        lin.A.toarray(), lambda value: abs(value) * fastest_time_s > 1.0,
+        max_condition=1e12, participation_floor=0.1, skip=keep_dynamic)
