@@ -1,7 +1,6 @@
 """The cvxpy MPC: DPP, agreement with the direct-Clarabel oracle, prediction quality,
 failure fallback and compile counting."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
 from ccdmpc.mpc.backends import make_controller
 from ccdmpc.mpc.problem import MPCPlan
 from ccdmpc_problems.toys import battery_bus
+from tests.oracles.direct_qp import DirectClarabelMPC
 
 #: The sparse Eq. (11) form these tests check (forward Euler, the paper's cost).
 SPARSE = {"discretization": "forward_euler", "band": "additive", "energy_price_scale": 0.0,
@@ -47,9 +47,8 @@ def test_condensed_mpc_matches_the_direct_clarabel_oracle(build, make_spec, refe
     x = model.consistent(model.initial_state, u, xs)
     lin = linearize(model, x, u, xs)
     sinks = np.tile(xs, (settings.horizon, 1))
-    plans = [make_controller(model, make_spec(), replace(settings, backend=backend),
-                             model.algebraic.copy()).solve(lin, x, u, reference, sinks)
-             for backend in ("condensed", "direct_clarabel")]
+    plans = [controller(model, make_spec(), settings, model.algebraic.copy()).solve(
+        lin, x, u, reference, sinks) for controller in (make_controller, DirectClarabelMPC)]
     assert all(p.success for p in plans)
     assert plans[0].objective == pytest.approx(plans[1].objective, rel=1e-6, abs=1e-8)
     scale = np.maximum(model.input_upper - model.input_lower, 1e-9)

@@ -17,12 +17,12 @@ import scipy.linalg as sla
 
 from ccdmpc.linearization import linearize
 from ccdmpc.mpc import MPCSettings, make_controller
-from ccdmpc.mpc.direct_qp import DirectClarabelMPC
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.hold_maps import eliminate_algebraic, hold_maps
-from ccdmpc.mpc.sparse_hold import solve_sparse_hold
 from ccdmpc.study.evaluate import problem_model
 from ccdmpc_problems.hev import BASE_DESIGN
+from tests.oracles.direct_qp import DirectClarabelMPC
+from tests.oracles.sparse_hold import solve_sparse_hold
 
 DATA = np.load(Path(__file__).parent / "data" / "hev_mpc_instances.npz")
 CALLS = range(DATA["x"].shape[0])

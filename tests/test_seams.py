@@ -12,6 +12,7 @@ from ccdmpc.model.plant import Plant, PlantSettings
 from ccdmpc.mpc import MPCSettings, make_controller, register_backend
 from ccdmpc.mpc.backends import BACKENDS
 from ccdmpc_problems.toys import battery_bus
+from tests.oracles import register_oracles
 
 
 class RecordingBackend:
@@ -57,6 +58,7 @@ def registered():
     backends, integrators = dict(BACKENDS), dict(INTEGRATORS)
     register_backend("recording", RecordingBackend)  # the one registration line
     register_integrator("radau", RadauIntegrator)  # the one registration line
+    register_oracles()
     RecordingBackend.calls = []
     yield
     BACKENDS.clear()
@@ -71,7 +73,7 @@ def test_a_registered_backend_runs_the_closed_loop(registered):
     settings = MPCSettings(dt_s=0.5)
     runs = {b: run_closed_loop(model, battery_bus.control_spec(), cycle,
                                MPCSettings(dt_s=0.5, backend=b))
-            for b in ("condensed", "recording", "sparse", "direct_clarabel")}
+            for b in ("condensed", "recording", "sparse_hold", "direct_clarabel")}
     assert settings.backend_name == "condensed"
     assert all(r.ok for r in runs.values())
     assert len(RecordingBackend.calls) == runs["recording"].metrics["mpc_calls"] == 4
@@ -79,7 +81,7 @@ def test_a_registered_backend_runs_the_closed_loop(registered):
     np.testing.assert_allclose(runs["recording"].states, runs["condensed"].states,
                                rtol=1e-10, atol=1e-10)
     assert RecordingBackend.calls[1][0] == pytest.approx(2.0 * 10.0)  # 2 mph at t = 1 s, x10
-    for other in ("sparse", "direct_clarabel"):  # the same QP, posed otherwise
+    for other in ("sparse_hold", "direct_clarabel"):  # the same QP, posed otherwise
         np.testing.assert_allclose(runs[other].states, runs["condensed"].states, rtol=1e-4,
                                    atol=1e-6)
 

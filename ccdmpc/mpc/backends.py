@@ -8,12 +8,11 @@ follows :class:`Controller`. Built in:
     :class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`: the exact-hold prediction condensed onto
     the free inputs, one persistent Clarabel solver (the default for ``"exact_hold"``).
 ``"sparse"``
-    cvxpy's sparse form: :class:`ccdmpc.mpc.sparse_hold.SparseHoldMPC` (states as
-    variables) for ``"exact_hold"``, :class:`ccdmpc.mpc.problem.CentralizedMPC` (Eq. 11
-    literally) for forward and backward Euler (their default).
-``"direct_clarabel"``
-    :class:`ccdmpc.mpc.direct_qp.DirectClarabelMPC`: the oracle, the QP assembled for
-    Clarabel from the declared problem data only (it shares no code with the others).
+    :class:`ccdmpc.mpc.problem.CentralizedMPC`: Eq. (11) literally, states as variables,
+    for forward and backward Euler (their default).
+
+The test oracles (``tests/oracles``) register themselves the same way in the tests that
+use them.
 
 Adding a backend: write its class in its own module and add one line to :data:`BACKENDS`
 (or call :func:`register_backend` from outside the package). Entries are
@@ -33,8 +32,7 @@ ALL_DISCRETIZATIONS = ("forward_euler", "backward_euler", "exact_hold")
 #: name -> (factory or "module:attribute", the discretizations it supports)
 BACKENDS: dict[str, tuple[str | Callable, tuple[str, ...]]] = {
     "condensed": ("ccdmpc.mpc.exact_hold:ExactHoldMPC", ("exact_hold",)),
-    "sparse": ("ccdmpc.mpc.sparse_hold:sparse_backend", ALL_DISCRETIZATIONS),
-    "direct_clarabel": ("ccdmpc.mpc.direct_qp:DirectClarabelMPC", ("exact_hold",)),
+    "sparse": ("ccdmpc.mpc.problem:CentralizedMPC", ("forward_euler", "backward_euler")),
 }
 
 #: The backend ``backend = "auto"`` means, per discretization.

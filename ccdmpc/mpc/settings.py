@@ -93,7 +93,7 @@ class MPCSettings:
         mode kept, undamped by the discretization.
     backend : str
         How the QP is posed and solved (:mod:`ccdmpc.mpc.backends`): ``"condensed"``,
-        ``"sparse"``, ``"direct_clarabel"`` or a registered one; ``"auto"`` (default) is
+        ``"sparse"`` or a registered one; ``"auto"`` (default) is
         ``"condensed"`` for the exact hold and ``"sparse"`` for forward and backward Euler.
     """
 

@@ -1,5 +1,5 @@
-"""The exact-hold MPC's QP in sparse form (backend ``"sparse"``), and the reference its
-condensed form is tested against.
+"""Test oracle: the exact-hold MPC's QP in sparse form, the reference its condensed form is
+tested against.
 
 The same discretization (one call's :class:`ccdmpc.mpc.hold_maps.HoldMaps`), the same cost
 and constraints as :class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`, written literally: the
@@ -22,15 +22,7 @@ import numpy as np
 from ccdmpc.linearization.linearize import LinearModel
 from ccdmpc.mpc.exact_hold import METHODS, ExactHoldMPC
 from ccdmpc.mpc.hold_maps import HoldMaps, hold_maps
-from ccdmpc.mpc.problem import SUCCESS_STATUSES, CentralizedMPC, MPCPlan
-
-
-def sparse_backend(model, spec, settings, prediction_algebraic):
-    """Backend ``"sparse"``: :class:`SparseHoldMPC` for the exact hold,
-    :class:`CentralizedMPC` (Eq. 11's sparse form) for forward and backward Euler."""
-    if settings.discretization == "exact_hold":
-        return SparseHoldMPC(model, spec, settings, prediction_algebraic)
-    return CentralizedMPC(model, spec, settings, prediction_algebraic)
+from ccdmpc.mpc.problem import SUCCESS_STATUSES, MPCPlan
 
 
 class SparseHoldMPC(ExactHoldMPC):

@@ -1,17 +1,17 @@
-"""The oracle backend ``"direct_clarabel"``: the exact-hold MPC's QP assembled for Clarabel
-straight from the declared problem data.
+"""Test oracle ``"direct_clarabel"``: the exact-hold MPC's QP assembled for Clarabel straight
+from the declared problem data.
 
 It reads only the model (names, input bounds, edge flows), the :class:`ControlSpec`, the
 :class:`MPCSettings`, the prediction model's algebraic set and the call's linearization,
-and shares no code with the cvxpy backends: it eliminates the algebraic states itself
-(``numpy.linalg.solve``), discretizes the held step with one matrix exponential of Van
-Loan's matrix (``scipy.linalg.expm``), and writes its own input band, ties, soft bounds
+and shares no code with the production controllers: it eliminates the algebraic states
+itself (``numpy.linalg.solve``), discretizes the held step with one matrix exponential of
+Van Loan's matrix (``scipy.linalg.expm``), and writes its own input band, ties, soft bounds
 (with ``S >= 0`` as a constraint), input terms and energy price. Clarabel solves
 
     min 1/2 z'Pz + q'z   s.t.  Az + s = b,  s in {0}^p x R+^q
 
 over ``z = [x_1 .. x_N (dynamic states), u_0 .. u_{N-1}, S_1 .. S_N]`` (stage-major); the
-objective reported includes every constant, as the other backends' does.
+objective reported includes every constant, as the controllers' does.
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ class _QP:
 
 
 class DirectClarabelMPC:
-    """The oracle: same contract as the other backends (:mod:`ccdmpc.mpc.backends`)."""
+    """The oracle: same contract as the controllers
+    (:class:`ccdmpc.mpc.backends.Controller`)."""
 
     hold_stage_offset = 1
 
