@@ -116,7 +116,7 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
         lin = linearize(model, x, u, xs)
         mpc.solve(lin, x, u, ref, sinks)  # leaves its data in the persistent solver
         iterations.append(mpc.last_timing["iterations"])
-        per_iteration.append(_best(mpc.lean.solver.solve, passes) / max(1, iterations[-1]))
+        per_iteration.append(_best(mpc.clarabel.solver.solve, passes) / max(1, iterations[-1]))
         prices = mpc.prices_now(x)
         rows["linearization"].append(_best(lambda x=x, u=u, xs=xs, prices=prices: (
             model.residual_and_jacobian_values(x, u, xs),
@@ -143,11 +143,11 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
         rows["condense"].append(_best(lambda phi=phi, gam=gam, Bv=Bv, T=T: [
             phi @ Bv + gam @ T for _ in range(mpc.settings.horizon)], passes))
         values = mpc.parameter_values(maps, lin, x, u, ref)
-        lean = mpc.lean
-        a, b, q, _ = lean.data(values)
-        vec = lean.param_vec
-        rows["update"].append(_best(lambda lean=lean, vec=vec, a=a, b=b, q=q: (
-            lean.a_map @ vec, lean.q_map @ vec, lean.solver.update(q=q, A=a, b=b)), passes))
+        path = mpc.clarabel
+        a, b, q, _ = path.data(values)
+        vec = path.param_vec
+        rows["update"].append(_best(lambda path=path, vec=vec, a=a, b=b, q=q: (
+            path.a_map @ vec, path.q_map @ vec, path.solver.update(q=q, A=a, b=b)), passes))
         z = np.ones(maps.step.shape[1])
         rows["retrieve"].append(_best(lambda maps=maps, z=z: [
             maps.step @ z for _ in range(mpc.settings.horizon)], passes))

@@ -7,13 +7,13 @@ Two modules go past a library's public API:
   ``scipy.integrate._ivp.bdf`` and ``EPS`` and ``select_initial_step`` of
   ``scipy.integrate._ivp.common``, and mirrors ``BDF.__init__``, ``BDF._step_impl``,
   ``solve_bdf_system``, ``compute_R``, ``change_D`` and ``BdfDenseOutput``;
-* :mod:`ccdmpc.mpc.lean` (the MPC's Clarabel path) reads cvxpy's compiled
+* :mod:`ccdmpc.mpc.clarabel_path` (the MPC's Clarabel path) reads cvxpy's compiled
   parameter-to-data map: ``ParamConeProg``'s data, ``ReducedMat``'s ``cache``,
   ``reduced_mat``, ``problem_data_index`` and ``get_matrix_from_tensor``, ``CONSTANT_ID``
   and the Clarabel interface's ``dims_to_solver_cones``.
 
-Each calls its check (:func:`check_scipy_bdf`, :func:`check_cvxpy_lean`) before it imports
-them. A name that is missing, has other parameters, is no longer set by the ``__init__``
+Each calls its check (:func:`check_scipy_bdf`, :func:`check_cvxpy_clarabel_path`) before it
+imports them. A name that is missing, has other parameters, is no longer set by the ``__init__``
 that used to set it or (a constant) has another value fails the import with one line
 naming the package, its installed version and the tested range (:data:`TESTED`, the
 ranges of ``pyproject.toml``).
@@ -86,8 +86,8 @@ SCIPY_BDF = (
         "fun", "t0", "y0", "t_bound", "max_step", "f0", "direction", "order", "rtol", "atol")),
 )
 _REDUCED = "cvxpy.reductions.utilities"
-#: What :mod:`ccdmpc.mpc.lean` relies on.
-CVXPY_LEAN = (
+#: What :mod:`ccdmpc.mpc.clarabel_path` relies on.
+CVXPY_CLARABEL_PATH = (
     Expected("cvxpy.lin_ops.lin_op", "CONSTANT_ID"),
     Expected("cvxpy.reductions.solvers.conic_solvers.clarabel_conif", "dims_to_solver_cones",
              parameters=("cone_dims",)),
@@ -177,6 +177,6 @@ def check_scipy_bdf() -> None:
     check("scipy", "ccdmpc.model.scipy_bdf_fork", SCIPY_BDF)
 
 
-def check_cvxpy_lean() -> None:
-    """The check of :mod:`ccdmpc.mpc.lean` (:data:`CVXPY_LEAN`)."""
-    check("cvxpy", "ccdmpc.mpc.lean", CVXPY_LEAN)
+def check_cvxpy_clarabel_path() -> None:
+    """The check of :mod:`ccdmpc.mpc.clarabel_path` (:data:`CVXPY_CLARABEL_PATH`)."""
+    check("cvxpy", "ccdmpc.mpc.clarabel_path", CVXPY_CLARABEL_PATH)

@@ -18,7 +18,7 @@ import pytest
 from packaging.requirements import Requirement
 
 from ccdmpc import dependencies
-from ccdmpc.dependencies import TESTED, DependencyError, check_cvxpy_lean, check_scipy_bdf
+from ccdmpc.dependencies import TESTED, DependencyError, check_cvxpy_clarabel_path, check_scipy_bdf
 
 ROOT = Path(__file__).resolve().parents[1]
 BDF = "scipy.integrate._ivp.bdf"
@@ -61,14 +61,14 @@ CHANGES = [
     ("cvxpy", STUFFING, "ParamConeProg.__init__", _sets_nothing,
      f"{STUFFING}.ParamConeProg.__init__ no longer sets self.q"),
 ]
-CHECKS = {"scipy": check_scipy_bdf, "cvxpy": check_cvxpy_lean}
+CHECKS = {"scipy": check_scipy_bdf, "cvxpy": check_cvxpy_clarabel_path}
 #: The module that checks at import, and the package it checks.
-GUARDED = {"scipy": "ccdmpc.model.scipy_bdf_fork", "cvxpy": "ccdmpc.mpc.lean"}
+GUARDED = {"scipy": "ccdmpc.model.scipy_bdf_fork", "cvxpy": "ccdmpc.mpc.clarabel_path"}
 
 
 def test_the_installed_versions_pass():
     check_scipy_bdf()
-    check_cvxpy_lean()
+    check_cvxpy_clarabel_path()
 
 
 def test_the_tested_ranges_are_those_of_pyproject():
@@ -105,7 +105,7 @@ def test_the_message_names_the_installed_version(monkeypatch):
 
 @pytest.mark.parametrize("package", sorted(GUARDED))
 def test_the_guarded_module_fails_at_import(monkeypatch, package):
-    """Importing the fork (or lean.py) anew with a changed library raises, before any of
+    """Importing the fork (or clarabel_path.py) anew with a changed library raises, before any of
     its private imports."""
     module = GUARDED[package]
     importlib.import_module(module)  # imported as it is, to be restored afterwards

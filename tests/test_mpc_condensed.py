@@ -103,22 +103,22 @@ def test_condensed_optimum_equals_the_direct_clarabel_oracle(hev, k):
 
 
 @pytest.mark.parametrize("k", [0, 3])
-def test_lean_data_are_cvxpys_problem_data(hev, k):
-    """The lean path's Clarabel data are exactly what cvxpy's own chain produces."""
+def test_clarabel_path_data_are_cvxpys_problem_data(hev, k):
+    """The Clarabel path's data are exactly what cvxpy's own chain produces."""
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, k)
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     for p, v in values.items():
         p.value = v
     data, _, inverse = mpc.problem.get_problem_data(cp.CLARABEL)
-    a, b, q, offset = mpc.lean.data(values)
-    A = mpc.lean.A_pattern.copy()
+    a, b, q, offset = mpc.clarabel.data(values)
+    A = mpc.clarabel.A_pattern.copy()
     A.data = a
     assert abs(A - data["A"]).max() <= 1e-12 * max(1.0, abs(data["A"]).max())
     np.testing.assert_allclose(b, data["b"], rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(q, data["c"], rtol=1e-13, atol=1e-12)
     assert offset == pytest.approx(inverse[-1]["offset"], rel=1e-13, abs=1e-12)
-    assert abs(mpc.lean.P - sp_triu(data["P"])).max() == 0.0
+    assert abs(mpc.clarabel.P - sp_triu(data["P"])).max() == 0.0
 
 
 def sp_triu(P):
@@ -127,18 +127,18 @@ def sp_triu(P):
     return sp.triu(sp.csc_matrix(P)).tocsc()
 
 
-def test_lean_solve_is_cvxpys_solve(hev):
+def test_clarabel_path_solve_is_cvxpys_solve(hev):
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, 2)
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     options = {**TIGHT, "iterative_refinement_enable": True}
-    lean = mpc.lean.solve(values, [mpc.u_var], options)
+    result = mpc.clarabel.solve(values, [mpc.u_var], options)
     for p, v in values.items():
         p.value = v
     mpc.problem.solve(solver=cp.CLARABEL, **options)
-    assert lean.objective == pytest.approx(mpc.problem.value, rel=1e-10)
+    assert result.objective == pytest.approx(mpc.problem.value, rel=1e-10)
     applied = mpc.settings.inputs_applied * model.n_inputs  # (the last stages' are flat)
-    error = np.abs(lean.values[mpc.u_var] - mpc.u_var.value)[:applied]
+    error = np.abs(result.values[mpc.u_var] - mpc.u_var.value)[:applied]
     assert np.max(error / np.tile(mpc.input_range, mpc.settings.inputs_applied)) <= 1e-6
 
 
@@ -169,26 +169,26 @@ def test_a_failed_first_attempt_is_retried_and_counted_and_never_leaks(hev):
     mpc.solver_attempts = lambda: [first, *original()[1:]]
     before = mpc.retries
     seen = []
-    solve = mpc.lean.solve
+    solve = mpc.clarabel.solve
 
     def recording(values, wanted, options=None):
         out = solve(values, wanted, options)
-        seen.append(mpc.lean.solver.get_settings().max_iter)
+        seen.append(mpc.clarabel.solver.get_settings().max_iter)
         return out
 
-    mpc.lean.solve = recording
+    mpc.clarabel.solve = recording
     try:
         for _ in range(2):
             assert mpc.solve(lin, x, u, ref, sinks).success
     finally:
         mpc.solver_attempts = original
-        del mpc.lean.solve
+        del mpc.clarabel.solve
     assert mpc.retries == before + 2
     assert seen == [1, 200, 1, 200]  # every call starts from its first attempt's settings
 
 
 def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
-    import ccdmpc.mpc.lean as lean_module
+    import ccdmpc.mpc.clarabel_path as clarabel_path
 
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, 0)
@@ -203,8 +203,8 @@ def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
         def solve(self):
             raise RuntimeError("forced failure")
 
-    monkeypatch.setattr(mpc.lean, "solver", Broken())
-    monkeypatch.setattr(lean_module.clarabel, "DefaultSolver", Broken)
+    monkeypatch.setattr(mpc.clarabel, "solver", Broken())
+    monkeypatch.setattr(clarabel_path.clarabel, "DefaultSolver", Broken)
     plan = mpc.solve(lin, x, u, ref, sinks)
     assert not plan.success and "forced failure" in plan.status
     monkeypatch.undo()

@@ -9,8 +9,8 @@ from ccdmpc.closedloop import DriveCycle, run_closed_loop
 from ccdmpc.model import build_model
 from ccdmpc.model.integrators import INTEGRATORS, register_integrator
 from ccdmpc.model.plant import Plant, PlantSettings
-from ccdmpc.mpc import MPCSettings, make_controller, register_backend
-from ccdmpc.mpc.backends import BACKENDS
+from ccdmpc.mpc import MPCSettings, make_controller, register_qp_path
+from ccdmpc.mpc.backends import QP_PATHS
 from ccdmpc_problems.toys import battery_bus
 from tests.oracles import register_oracles
 
@@ -55,14 +55,14 @@ class RadauIntegrator:
 
 @pytest.fixture
 def registered():
-    backends, integrators = dict(BACKENDS), dict(INTEGRATORS)
-    register_backend("recording", RecordingBackend)  # the one registration line
+    backends, integrators = dict(QP_PATHS), dict(INTEGRATORS)
+    register_qp_path("recording", RecordingBackend)  # the one registration line
     register_integrator("radau", RadauIntegrator)  # the one registration line
     register_oracles()
     RecordingBackend.calls = []
     yield
-    BACKENDS.clear()
-    BACKENDS.update(backends)
+    QP_PATHS.clear()
+    QP_PATHS.update(backends)
     INTEGRATORS.clear()
     INTEGRATORS.update(integrators)
 
@@ -74,7 +74,7 @@ def test_a_registered_backend_runs_the_closed_loop(registered):
     runs = {b: run_closed_loop(model, battery_bus.control_spec(), cycle,
                                MPCSettings(dt_s=0.5, backend=b))
             for b in ("condensed", "recording", "sparse_hold", "direct_clarabel")}
-    assert settings.backend_name == "condensed"
+    assert settings.qp_path == "condensed"
     assert all(r.ok for r in runs.values())
     assert len(RecordingBackend.calls) == runs["recording"].metrics["mpc_calls"] == 4
     # the wrapped backend solves the same QPs: equal to rounding (1e-13 measured)

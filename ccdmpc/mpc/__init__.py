@@ -1,7 +1,7 @@
 """Centralized MPC of Eqs. (10)-(12): one DPP-parameterized cvxpy problem per structure."""
 
 from ccdmpc.model.energy import EnergyAccounting
-from ccdmpc.mpc.backends import make_controller, register_backend
+from ccdmpc.mpc.backends import make_controller, register_qp_path
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 from ccdmpc.mpc.reduction import choose_model_reduction
@@ -29,5 +29,5 @@ __all__ = [
     "TrackedState",
     "choose_model_reduction",
     "make_controller",
-    "register_backend",
+    "register_qp_path",
 ]

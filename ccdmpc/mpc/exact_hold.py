@@ -23,7 +23,7 @@ states) and the bound slacks ``S``:
 weight phi_3 is folded into ``K_j`` so that the quadratic objective is constant. ``S >= 0``
 is not imposed: it holds at the optimum (``S = max(0, lower - y_b, y_b - upper)``), so the
 optimum is the same with two rows fewer per bound. Declared once; each call computes numbers
-and goes through :class:`ccdmpc.mpc.lean.LeanClarabel` (cvxpy's own parameter-to-data map,
+and goes through :class:`ccdmpc.mpc.clarabel_path.ClarabelPath` (cvxpy's own parameter-to-data map,
 one persistent Clarabel solver).
 """
 
@@ -35,9 +35,9 @@ import cvxpy as cp
 import numpy as np
 
 from ccdmpc.linearization.linearize import LinearModel
+from ccdmpc.mpc.clarabel_path import ClarabelPath
 from ccdmpc.mpc.condense import Layout, condense
 from ccdmpc.mpc.hold_maps import Eliminator, HoldMaps, exact_hold_maps, hold_maps
-from ccdmpc.mpc.lean import LeanClarabel
 from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
 
 __all__ = ["ExactHoldMPC", "exact_hold_maps"]
@@ -78,8 +78,8 @@ class ExactHoldMPC(CentralizedMPC):
 
     def _build(self, n: int, m: int, N: int) -> None:
         if self.settings.solver != "CLARABEL":
-            raise ValueError("the exact_hold MPC solves with Clarabel (its lean path), not "
-                             f"{self.settings.solver!r}")
+            raise ValueError("the exact_hold MPC solves with Clarabel (its Clarabel path), "
+                             f"not {self.settings.solver!r}")
         self._declare_prediction(m, N)
         self._declare_qp(m, N)
 
@@ -119,7 +119,7 @@ class ExactHoldMPC(CentralizedMPC):
         self.last_timing: dict = {}
 
     def _declare_qp(self, m: int, N: int) -> None:
-        """The condensed QP (module docstring), declared once, and its lean solver."""
+        """The condensed QP (module docstring), declared once, and its Clarabel path."""
         spec = self.spec
         nb, nq = len(spec.bounds), 1 + self.regulated.size
         nf, n_out = self.free_inputs.size, self.n_out
@@ -169,7 +169,7 @@ class ExactHoldMPC(CentralizedMPC):
         if not self.problem.is_dpp():
             raise RuntimeError("exact_hold MPC problem is not DPP")
         self.compile_count = 1
-        self.lean = LeanClarabel(self.problem, self.solver_attempts()[0])
+        self.clarabel = ClarabelPath(self.problem, self.solver_attempts()[0])
 
     def parameter_values(self, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
                          u_last: np.ndarray, reference: np.ndarray) -> dict:
@@ -253,7 +253,7 @@ class ExactHoldMPC(CentralizedMPC):
         setup = time.perf_counter() - t_call
         result = None
         for k, options in enumerate(self.solver_attempts()):
-            result = self.lean.solve(values, [self.u_var], options)
+            result = self.clarabel.solve(values, [self.u_var], options)
             timing["update"] += result.update_s
             timing["solve"] += result.solve_s
             timing["iterations"] += result.iterations

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ccdmpc.mpc.backends import ALL_DISCRETIZATIONS, DEFAULT_BACKEND, check_backend
+from ccdmpc.mpc.backends import ALL_DISCRETIZATIONS, DEFAULT_QP_PATH, check_qp_path
 
 BAND_MODES = ("additive", "multiplicative", "relative")
 REDUCTIONS = ("auto", "eigen", "time_scale", "none")
@@ -92,8 +92,9 @@ class MPCSettings:
         zero-order-hold step of the linearized model (:mod:`ccdmpc.mpc.exact_hold`): every
         mode kept, undamped by the discretization.
     backend : str
-        How the QP is posed and solved (:mod:`ccdmpc.mpc.backends`): ``"condensed"``,
-        ``"sparse"`` or a registered one; ``"auto"`` (default) is
+        The QP path: how the QP is transcribed and solved (:mod:`ccdmpc.mpc.backends`; the
+        key is named ``backend``, unrelated to a study's executor backend):
+        ``"condensed"``, ``"sparse"`` or a registered one; ``"auto"`` (default) is
         ``"condensed"`` for the exact hold and ``"sparse"`` for forward and backward Euler.
     """
 
@@ -139,11 +140,11 @@ class MPCSettings:
         return self.energy_price_scale * self.shaping_scale
 
     @property
-    def backend_name(self) -> str:
+    def qp_path(self) -> str:
         """``backend`` with ``"auto"`` resolved for the discretization."""
         if self.backend != "auto":
             return self.backend
-        return DEFAULT_BACKEND[self.discretization]
+        return DEFAULT_QP_PATH[self.discretization]
 
     @property
     def reduction_method(self) -> str:
@@ -175,7 +176,7 @@ class MPCSettings:
                              f"{self.discretization!r}")
         if self.reduction not in REDUCTIONS:
             raise ValueError(f"reduction must be one of {REDUCTIONS}, got {self.reduction!r}")
-        check_backend(self.backend_name, self.discretization)
+        check_qp_path(self.qp_path, self.discretization)
         if not 0.0 < self.band_floor <= 1.0:
             raise ValueError(f"band_floor must be in (0, 1], got {self.band_floor}")
         if not self.input_change_weight >= 0:

@@ -14,7 +14,7 @@ selectable by ``MPCSettings.backend`` for the calling test.
 
 from __future__ import annotations
 
-from ccdmpc.mpc.backends import register_backend
+from ccdmpc.mpc.backends import register_qp_path
 
 #: QP path name -> factory, each for the exact hold.
 ORACLES = {"direct_clarabel": "tests.oracles.direct_qp:DirectClarabelMPC",
@@ -24,4 +24,4 @@ ORACLES = {"direct_clarabel": "tests.oracles.direct_qp:DirectClarabelMPC",
 def register_oracles() -> None:
     """Register every oracle under its name in :data:`ORACLES`."""
     for name, factory in ORACLES.items():
-        register_backend(name, factory, ("exact_hold",))
+        register_qp_path(name, factory, ("exact_hold",))

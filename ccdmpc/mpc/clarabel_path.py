@@ -1,4 +1,4 @@
-"""A lean hot path for a DPP cvxpy problem solved repeatedly with Clarabel.
+"""The Clarabel solve path: a DPP cvxpy problem solved repeatedly with one Clarabel solver.
 
 ``problem.solve`` re-runs cvxpy's solving chain each call: parameter validation, the
 parameter-to-data map, the solver interface's data reformatting, a new (or updated)
@@ -18,7 +18,7 @@ depends on parameter values only: the problem is compiled once
 The problem stays what cvxpy declared: its data are cvxpy's own (tested against
 ``problem.get_problem_data`` on every parameter value set). Reading them goes past cvxpy's
 public API (``ParamConeProg``, ``ReducedMat``, ``CONSTANT_ID``, ``dims_to_solver_cones``):
-:func:`ccdmpc.dependencies.check_cvxpy_lean` checks those parts at import, and with a cvxpy
+:func:`ccdmpc.dependencies.check_cvxpy_clarabel_path` checks those parts at import, and with a cvxpy
 whose parts differ the import fails with one line naming the installed version and the
 tested range.
 """
@@ -33,9 +33,9 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from ccdmpc.dependencies import check_cvxpy_lean
+from ccdmpc.dependencies import check_cvxpy_clarabel_path
 
-check_cvxpy_lean()  # before cvxpy's private names below: one line if they are not as tested
+check_cvxpy_clarabel_path()  # before cvxpy's private names below: one line if not as tested
 
 from cvxpy.lin_ops.lin_op import CONSTANT_ID  # noqa: E402
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (  # noqa: E402
@@ -47,7 +47,7 @@ STATUSES = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
 
 
 @dataclass
-class LeanResult:
+class ClarabelResult:
     """One solve: cvxpy-style status, objective (with cvxpy's constant offset), the
     requested variables' values, Clarabel's iterations, and the times (s, by
     ``time.perf_counter``) of Clarabel's solve, of the parameter-to-data map with the data
@@ -62,7 +62,7 @@ class LeanResult:
     retrieve_s: float
 
 
-class LeanClarabel:
+class ClarabelPath:
     """cvxpy's compiled parameter-to-data map of ``problem`` and one Clarabel solver.
 
     Parameters
@@ -83,7 +83,7 @@ class LeanClarabel:
         for p in self.parameters:
             if p.id not in prog.param_id_to_col:
                 raise ValueError(f"parameter {p.name()!r} was reduced by cvxpy (it carries an "
-                                 "attribute): the lean path needs it as declared")
+                                 "attribute): the Clarabel path needs it as declared")
         self.columns = [(prog.param_id_to_col[p.id], p.size) for p in self.parameters]
         self.param_vec = np.zeros(prog.total_param_size + 1)
         self.param_vec[prog.param_id_to_col[CONSTANT_ID]] = 1.0  # the constant column
@@ -140,7 +140,7 @@ class LeanClarabel:
         qd = self.q_map @ vec
         return -flat[:self.a_count], b, qd[:-1], float(qd[-1])
 
-    def solve(self, values: dict, wanted, options: dict | None = None) -> LeanResult:
+    def solve(self, values: dict, wanted, options: dict | None = None) -> ClarabelResult:
         """Solve for ``values``; ``wanted`` are the variables to return; ``options``
         (complete Clarabel settings) replace the base settings for this attempt only."""
         t0 = time.perf_counter()
@@ -161,7 +161,7 @@ class LeanClarabel:
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
             self.solver = None
-            return LeanResult(f"solver error: {exc}", float("nan"), {}, 0, 0.0, t1 - t0, 0.0)
+            return ClarabelResult(f"solver error: {exc}", float("nan"), {}, 0, 0.0, t1 - t0, 0.0)
         t2 = time.perf_counter()
         status = STATUSES.get(str(sol.status), f"solver status {sol.status}")
         values_out = {}
@@ -170,5 +170,5 @@ class LeanClarabel:
             for var in wanted:
                 col, size = self.offsets[var.id]
                 values_out[var] = x[col:col + size].reshape(var.shape, order="F")
-        return LeanResult(status, float(sol.obj_val) + offset, values_out,
+        return ClarabelResult(status, float(sol.obj_val) + offset, values_out,
                           int(sol.iterations), t2 - t1, t1 - t0, time.perf_counter() - t2)
