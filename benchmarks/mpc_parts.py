@@ -117,17 +117,17 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
         mpc.solve(lin, x, u, ref, sinks)  # leaves its data in the persistent solver
         iterations.append(mpc.last_timing["iterations"])
         per_iteration.append(_best(mpc.clarabel.solver.solve, passes) / max(1, iterations[-1]))
-        prices = mpc.prices_now(x)
+        prices = mpc.formulation.prices_now(x)
         rows["linearization"].append(_best(lambda x=x, u=u, xs=xs, prices=prices: (
             model.residual_and_jacobian_values(x, u, xs),
             model.edge_flow_gradient(x, u, xs, prices)), passes))
         r = lin.V @ sinks[0] + lin.W
         A, B = lin.A.toarray(), lin.B.toarray()
-        F, H, _ = eliminate_algebraic(A, B, lin.C, r, mpc.dyn, mpc.alg)
+        F, H, _ = eliminate_algebraic(A, B, lin.C, r, mpc.formulation.dyn, mpc.formulation.alg)
         s = max(0, int(np.ceil(np.log2(np.abs(F).sum(axis=0).max() / SCALED_NORM))))
         E, W = np.eye(F.shape[0]), np.zeros((F.shape[0], 2 * H.shape[1]))
-        Aaa = A[np.ix_(mpc.alg, mpc.alg)]
-        rhs = np.zeros((mpc.alg.size, F.shape[0] + H.shape[1]))
+        Aaa = A[np.ix_(mpc.formulation.alg, mpc.formulation.alg)]
+        rhs = np.zeros((mpc.formulation.alg.size, F.shape[0] + H.shape[1]))
 
         def products(s=s, E=E, W=W, Aaa=Aaa, rhs=rhs):
             sla.lu_solve(sla.lu_factor(Aaa, check_finite=False), rhs, check_finite=False)
@@ -136,8 +136,9 @@ def floors(instances: str, passes: int = 5, limit: int = 200) -> dict:
                 E @ E
 
         rows["maps"].append(_best(products, passes))
-        maps = hold_maps(lin, mpc.dyn, mpc.alg, mpc.settings.dt_s, r)
-        nd, m, nv = mpc.dyn.size, model.n_inputs, mpc.free_inputs.size * mpc.settings.horizon
+        maps = hold_maps(lin, mpc.formulation.dyn, mpc.formulation.alg, mpc.settings.dt_s, r)
+        nd, m = mpc.formulation.dyn.size, model.n_inputs
+        nv = mpc.formulation.free_inputs.size * mpc.settings.horizon
         phi, gam = maps.step[:, :nd], maps.step[:, nd:nd + m]
         Bv, T = np.zeros((nd, nv)), np.zeros((m, nv))
         rows["condense"].append(_best(lambda phi=phi, gam=gam, Bv=Bv, T=T: [

@@ -11,7 +11,7 @@ from ccdmpc.model import build_model
 from ccdmpc.model.plant import Plant
 from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
 from ccdmpc.mpc.backends import make_controller
-from ccdmpc.mpc.problem import MPCPlan
+from ccdmpc.mpc.plan import MPCPlan
 from ccdmpc_problems.toys import battery_bus
 from tests.oracles.direct_qp import DirectClarabelMPC
 
@@ -85,7 +85,7 @@ def test_one_step_prediction_matches_nonlinear_plant():
     assert np.max(np.abs(plan.inputs[0] - u)) > 0  # the plan does move the input
     result = Plant(model).hold(0.0, settings.dt_s, x, plan.inputs[0])
     assert result.success
-    compare = [i for i in mpc.dyn]  # states that stay dynamic in the prediction
+    compare = [i for i in mpc.formulation.dyn]  # states that stay dynamic in the prediction
     predicted, actual = plan.states[1, compare], result.x[compare]
     # within 1 % of each state, and the one-step change has the right sign and size
     # (forward Euler over dt is first-order accurate: 25 % on the increment here)
@@ -168,7 +168,9 @@ def test_retry_settings_never_reach_the_next_call():
                                        settings)
     sinks = np.tile(xs, (settings.horizon, 1))
     # first attempts stop after one iteration (so they fail); the retry may run 400
-    mpc.BASE_OPTIONS = {"CLARABEL": {**CentralizedMPC.BASE_OPTIONS["CLARABEL"], "max_iter": 1}}
+    original_attempts = mpc.solver_attempts
+    first = {**original_attempts()[0], "max_iter": 1}
+    mpc.solver_attempts = lambda: [first, *original_attempts()[1:]]
     seen = []
     original = mpc.problem.solve
 

@@ -49,7 +49,7 @@ def instance(model, k):
 
 def maps_of(mpc, lin, sinks, method="exact"):
     r = lin.V @ np.asarray(sinks)[0] + lin.W
-    return hold_maps(lin, mpc.dyn, mpc.alg, mpc.settings.dt_s, r, method)
+    return hold_maps(lin, mpc.formulation.dyn, mpc.formulation.alg, mpc.settings.dt_s, r, method)
 
 
 def tight_plan(mpc, lin, x, u, ref, sinks):
@@ -68,12 +68,12 @@ def assert_same_optimum(mpc, plan, other, rel_objective, input_error, state_erro
     assert plan.success and other.success
     assert plan.objective == pytest.approx(other.objective, rel=rel_objective)
     applied = mpc.settings.inputs_applied
-    error = np.abs(plan.inputs[:applied] - other.inputs[:applied]) / mpc.input_range
+    error = np.abs(plan.inputs[:applied] - other.inputs[:applied]) / mpc.formulation.input_range
     assert error.max() <= input_error
     # the plan's predicted dynamic states are the other's (same inputs)
-    scale = 1.0 + np.abs(other.states[:applied + 1, mpc.dyn])
-    assert np.all(np.abs(plan.states[:applied + 1, mpc.dyn]
-                         - other.states[:applied + 1, mpc.dyn]) <= state_error * scale)
+    scale = 1.0 + np.abs(other.states[:applied + 1, mpc.formulation.dyn])
+    assert np.all(np.abs(plan.states[:applied + 1, mpc.formulation.dyn]
+                         - other.states[:applied + 1, mpc.formulation.dyn]) <= state_error * scale)
 
 
 @pytest.mark.parametrize("k", CALLS)
@@ -110,7 +110,7 @@ def test_clarabel_path_data_are_cvxpys_problem_data(hev, k):
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     for p, v in values.items():
         p.value = v
-    data, _, inverse = mpc.problem.get_problem_data(cp.CLARABEL)
+    data, _, inverse = mpc.qp.problem.get_problem_data(cp.CLARABEL)
     a, b, q, offset = mpc.clarabel.data(values)
     A = mpc.clarabel.A_pattern.copy()
     A.data = a
@@ -132,14 +132,14 @@ def test_clarabel_path_solve_is_cvxpys_solve(hev):
     lin, x, u, ref, sinks = instance(model, 2)
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     options = {**TIGHT, "iterative_refinement_enable": True}
-    result = mpc.clarabel.solve(values, [mpc.u_var], options)
+    result = mpc.clarabel.solve(values, [mpc.qp.u], options)
     for p, v in values.items():
         p.value = v
-    mpc.problem.solve(solver=cp.CLARABEL, **options)
-    assert result.objective == pytest.approx(mpc.problem.value, rel=1e-10)
+    mpc.qp.problem.solve(solver=cp.CLARABEL, **options)
+    assert result.objective == pytest.approx(mpc.qp.problem.value, rel=1e-10)
     applied = mpc.settings.inputs_applied * model.n_inputs  # (the last stages' are flat)
-    error = np.abs(result.values[mpc.u_var] - mpc.u_var.value)[:applied]
-    assert np.max(error / np.tile(mpc.input_range, mpc.settings.inputs_applied)) <= 1e-6
+    error = np.abs(result.values[mpc.qp.u] - mpc.qp.u.value)[:applied]
+    assert np.max(error / np.tile(mpc.formulation.input_range, mpc.settings.inputs_applied)) <= 1e-6
 
 
 @pytest.mark.parametrize("k", [1, 4])
@@ -148,7 +148,8 @@ def test_hold_maps_are_van_loans_exponential(hev, k):
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, k)
     r = lin.V @ sinks[0] + lin.W
-    F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, mpc.dyn, mpc.alg)
+    f = mpc.formulation
+    F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, f.dyn, f.alg)
     n, q = F.shape[0], F.shape[0] + H.shape[1]
     big = np.zeros((2 * q, 2 * q))
     big[:n, :n], big[:n, n:q], big[:q, q:] = F, H, np.eye(q)  # dt = 1 s

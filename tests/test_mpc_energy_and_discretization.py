@@ -71,7 +71,7 @@ def test_backward_euler_keeps_every_state_and_predicts_one_step():
     assert settings.reduction_method == "none"
     model, x, u, xs, lin, mpc = _toy(settings)
     assert mpc.problem.is_dpp()
-    assert mpc.dyn.size == model.dynamic_index.size  # nothing reduced
+    assert mpc.formulation.dyn.size == model.dynamic_index.size  # nothing reduced
     speed = model.state_names.index("fan.speed")
     sinks = np.tile(xs, (settings.horizon, 1))
     plan = mpc.solve(lin, x, u, np.full(5, 1.05 * x[speed]), sinks)
@@ -96,7 +96,7 @@ def test_price_feedback_factor_is_as_documented():
     for value, factor in ((0.5, 1.0), (0.3, 1.8), (0.7, 0.2), (0.9, 0.0)):
         x2 = x.copy()
         x2[soc] = value
-        prices = mpc.prices_now(x2)
+        prices = mpc.formulation.prices_now(x2)
         assert prices[j] == pytest.approx(2.0 * factor)
         assert np.count_nonzero(prices) == (1 if factor else 0)
 
@@ -133,7 +133,7 @@ def test_exact_hold_predicts_the_held_step_and_its_mean():
     u[model.input_names.index("fan_duty")] *= 1.5  # a step: the plant is not at rest
     lin = linearize(model, x, u, xs)
     mpc = ExactHoldMPC(model, spec, settings, model.algebraic.copy())
-    assert mpc.problem.is_dpp() and mpc.compile_count == 1
+    assert mpc.qp.problem.is_dpp() and mpc.compile_count == 1
     plan = mpc.solve(lin, x, u, np.zeros(5), np.tile(xs, (4, 1)))
     assert plan.success
     assert np.allclose(plan.inputs, u)  # band 0: the inputs are held
@@ -156,13 +156,15 @@ def test_relative_band_is_the_papers_band_with_a_floor():
     settings = MPCSettings(dt_s=0.5, epsilon=0.25, band="relative", band_floor=0.1)
     model, x, u, xs, lin, mpc = _toy(settings)
     rng_ = model.input_upper - model.input_lower
-    lo, hi = mpc.input_bounds(model.input_lower + 0.8 * rng_)  # far from zero: (1 -+ eps) u
+    # far from zero: (1 -+ eps) u
+    lo, hi = mpc.formulation.input_bounds(model.input_lower + 0.8 * rng_)
     u_big = model.input_lower + 0.8 * rng_
     width = 0.25 * np.abs(u_big)
     inside = (u_big - width > model.input_lower) & (u_big + width < model.input_upper)
     assert np.allclose(lo[inside], (u_big - width)[inside])
     assert np.allclose(hi[inside], (u_big + width)[inside])
-    lo0, hi0 = mpc.input_bounds(np.zeros(model.n_inputs))  # at zero: +- eps * floor * range
+    # at zero: +- eps * floor * range
+    lo0, hi0 = mpc.formulation.input_bounds(np.zeros(model.n_inputs))
     at_zero = model.input_lower == 0
     assert np.allclose(hi0[at_zero], np.minimum(0.25 * 0.1 * rng_, model.input_upper)[at_zero])
     assert np.all(lo0[at_zero] == 0.0)

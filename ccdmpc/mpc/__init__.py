@@ -1,9 +1,11 @@
-"""Centralized MPC of Eqs. (10)-(12): one DPP-parameterized cvxpy problem per structure."""
+"""The MPC of Eqs. (10)-(12): one formulation, its transcriptions and their solve paths."""
 
 from ccdmpc.model.energy import EnergyAccounting
 from ccdmpc.mpc.backends import make_controller, register_qp_path
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
-from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
+from ccdmpc.mpc.formulation import Formulation
+from ccdmpc.mpc.plan import MPCPlan
+from ccdmpc.mpc.problem import CentralizedMPC
 from ccdmpc.mpc.reduction import choose_model_reduction
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import (
@@ -20,6 +22,7 @@ __all__ = [
     "ControlSpec",
     "EnergyAccounting",
     "ExactHoldMPC",
+    "Formulation",
     "InputTie",
     "MPCPlan",
     "MPCSettings",

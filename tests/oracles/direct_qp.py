@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ccdmpc.mpc.problem import MPCPlan
+from ccdmpc.mpc.plan import MPCPlan
 
 #: Clarabel settings of the oracle (tighter than the controllers').
 ORACLE_OPTIONS = {"max_iter": 400, "tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12,

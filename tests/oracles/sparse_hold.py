@@ -19,31 +19,41 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from ccdmpc.linearization.linearize import LinearModel
-from ccdmpc.mpc.exact_hold import METHODS, ExactHoldMPC
-from ccdmpc.mpc.hold_maps import HoldMaps, hold_maps
-from ccdmpc.mpc.problem import SUCCESS_STATUSES, MPCPlan
+from ccdmpc.linearization.linearize import JacobianPattern, LinearModel
+from ccdmpc.mpc.exact_hold import METHODS, exact_hold_attempts, predicted
+from ccdmpc.mpc.formulation import Formulation
+from ccdmpc.mpc.hold_maps import Eliminator, HoldMaps, hold_maps
+from ccdmpc.mpc.plan import SUCCESS_STATUSES, MPCPlan, failed_plan
 
 
-class SparseHoldMPC(ExactHoldMPC):
-    """:class:`ExactHoldMPC`'s QP in sparse form, declared and solved by cvxpy each call
-    (``compile_count`` counts the declarations)."""
+class SparseHoldMPC:
+    """:class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`'s QP in sparse form, declared and solved
+    by cvxpy each call (``compile_count`` counts the declarations)."""
 
-    def _build(self, n: int, m: int, N: int) -> None:
-        self._declare_prediction(m, N)
-        self.compile_count = 0
+    hold_stage_offset = 1
+
+    def __init__(self, model, spec, settings, prediction_algebraic: np.ndarray) -> None:
+        self.model, self.spec, self.settings = model, spec, settings
+        self.formulation = f = Formulation.of(model, spec, settings, prediction_algebraic)
+        self.prediction_algebraic = f.prediction_algebraic
+        self.eliminator = Eliminator(JacobianPattern.of(model), f.dyn, f.alg, model.n_inputs)
+        self.compile_count, self.retries = 0, 0
+
+    def predicted(self, maps: HoldMaps, x_now: np.ndarray, U: np.ndarray):
+        """The prediction of inputs ``U`` (:func:`ccdmpc.mpc.exact_hold.predicted`)."""
+        return predicted(maps, self.formulation.dyn, self.formulation.alg, x_now, U)
 
     def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
               reference: np.ndarray, sinks: np.ndarray) -> MPCPlan:
-        """One call (same contract as :meth:`ExactHoldMPC.solve`): each hold-map method
-        in turn, each with the solver's option sets in turn."""
+        """One call (same contract as the controllers): each hold-map method in turn, each
+        with the exact-hold option sets in turn."""
         t0 = time.perf_counter()
         x_now, u_last = np.asarray(x_now, float), np.asarray(u_last, float)
         r = lin.V @ np.asarray(sinks, float)[0] + lin.W
-        plan, attempts = None, self.solver_attempts()
+        plan, attempts = None, exact_hold_attempts(self.settings.solver)
+        f = self.formulation
         for k, method in enumerate(METHODS):
-            maps = hold_maps(lin, self.dyn, self.alg, self.settings.dt_s, r, method,
-                             self.eliminator)
+            maps = hold_maps(lin, f.dyn, f.alg, self.settings.dt_s, r, method, self.eliminator)
             for a, options in enumerate(attempts):
                 plan = solve_sparse_hold(self, maps, lin, x_now, u_last, reference, options,
                                          setup_s=time.perf_counter() - t0)
@@ -57,16 +67,16 @@ class SparseHoldMPC(ExactHoldMPC):
 def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
                       u_last: np.ndarray, reference: np.ndarray, options: dict | None = None,
                       setup_s: float = 0.0) -> MPCPlan:
-    """Solve the sparse form of ``mpc``'s QP (an :class:`ExactHoldMPC`) for one call.
+    """Solve the sparse form of ``mpc``'s QP for one call.
 
     Parameters
     ----------
-    mpc : ExactHoldMPC
-        Supplies the model, spec, settings and the dynamic/algebraic split.
+    mpc : ExactHoldMPC or SparseHoldMPC
+        Supplies the model, spec, settings, the formulation and the prediction of a plan.
     maps : HoldMaps
         The call's maps (the same ones the condensed form uses).
     lin, x_now, u_last, reference
-        As for :meth:`ExactHoldMPC.solve` (phi_3 is ``mpc.settings.tracking_weight``).
+        As for a controller's ``solve`` (phi_3 is ``mpc.settings.tracking_weight``).
     options : dict, optional
         Clarabel settings (e.g. tight tolerances).
     setup_s : float
@@ -78,29 +88,29 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
         Its objective includes every constant; its states and step means are the
         prediction of its inputs.
     """
-    spec, settings, model = mpc.spec, mpc.settings, mpc.model
-    N, m, n_d = settings.horizon, model.n_inputs, mpc.dyn.size
-    pos = {int(i): k for k, i in enumerate(mpc.dyn)}
-    alg_pos = {int(i): k for k, i in enumerate(mpc.alg)}
+    spec, settings, model, fm = mpc.spec, mpc.settings, mpc.model, mpc.formulation
+    N, m, n_d = settings.horizon, model.n_inputs, fm.dyn.size
+    pos = {int(i): k for k, i in enumerate(fm.dyn)}
+    alg_pos = {int(i): k for k, i in enumerate(fm.alg)}
     M, Nm, c = maps.alg_map
     mean = maps.mean
     X = cp.Variable((n_d, N + 1), name="x")
     U = cp.Variable((m, N), name="u")
-    cons = [X[:, 0] == np.asarray(x_now, float)[mpc.dyn]]
+    cons = [X[:, 0] == np.asarray(x_now, float)[fm.dyn]]
     cost = 0
     for j in range(N):
         held = cp.hstack([X[:, j], U[:, j], np.ones(1)])
         cons.append(X[:, j + 1] == maps.step @ held)
     for k, tie in enumerate(spec.ties):
-        cons.append(U[int(mpc.tie_inputs[k]), :] == tie.offset
-                    + tie.slope * X[pos[int(mpc.tie_states[k])], :N])
-    lo, hi = mpc.input_bounds(np.asarray(u_last, float))
-    f = mpc.free_inputs
+        cons.append(U[int(fm.tie_inputs[k]), :] == tie.offset
+                    + tie.slope * X[pos[int(fm.tie_states[k])], :N])
+    lo, hi = fm.input_bounds(np.asarray(u_last, float))
+    f = fm.free_inputs
     if f.size:
         cons += [U[f, :] >= np.tile(lo[f][:, None], (1, N)),
                  U[f, :] <= np.tile(hi[f][:, None], (1, N))]
     cost = cost + settings.tracking_weight * cp.sum_squares(
-        X[pos[mpc.track], 1:] - np.asarray(reference, float)[1:N + 1])
+        X[pos[fm.track], 1:] - np.asarray(reference, float)[1:N + 1])
     for reg in spec.regulated:
         i = model.state_names.index(reg.state)
         if i in pos:
@@ -112,10 +122,10 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
     if spec.bounds:
         S = cp.Variable((len(spec.bounds), N), nonneg=True, name="slack")
         for b, bound in enumerate(spec.bounds):
-            xb = X[pos[int(mpc.bound_states[b])], 1:]
+            xb = X[pos[int(fm.bound_states[b])], 1:]
             cons += [xb >= bound.lower - S[b], xb <= bound.upper + S[b]]
             cost = cost + bound.weight * cp.sum_squares(S[b])
-    rng = mpc.input_range
+    rng = fm.input_range
     rho = settings.change_weight
     if rho > 0:
         previous = cp.hstack([np.asarray(u_last, float)[:, None], U[:, :N - 1]])
@@ -125,13 +135,13 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
             k = model.input_names.index(name)
             cost = cost + settings.effort_weight * weight / rng[k] ** 2 \
                 * cp.sum_squares(U[k, :] - model.input_lower[k])
-    if mpc.priced:
-        g_x, g_u, _ = model.edge_flow_gradient(lin.x, lin.u, lin.xs, mpc.prices_now(x_now))
+    if fm.priced:
+        g_x, g_u, _ = model.edge_flow_gradient(lin.x, lin.u, lin.xs, fm.prices_now(x_now))
         scale = settings.price_weight * settings.dt_s
         for j in range(N):
             xbar = mean @ cp.hstack([X[:, j], U[:, j], np.ones(1)])
             xa = M @ xbar + Nm @ U[:, j] + c  # the algebraic states' step mean
-            cost = cost + scale * (g_x[mpc.dyn] @ xbar + g_x[mpc.alg] @ xa + g_u @ U[:, j])
+            cost = cost + scale * (g_x[fm.dyn] @ xbar + g_x[fm.alg] @ xa + g_u @ U[:, j])
     problem = cp.Problem(cp.Minimize(cost), cons)
     try:
         with warnings.catch_warnings():
@@ -143,9 +153,7 @@ def solve_sparse_hold(mpc, maps: HoldMaps, lin: LinearModel, x_now: np.ndarray,
     stats = problem.solver_stats
     solve_s = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
     if status not in SUCCESS_STATUSES or U.value is None:
-        return MPCPlan(False, str(status), np.full((N, m), np.nan),
-                       np.full((N + 1, model.n_states), np.nan), float("nan"), solve_s,
-                       setup_s)
+        return failed_plan(status, N, model.n_states, m, solve_s, setup_s)
     inputs = np.array(U.value).T
     states, means = mpc.predicted(maps, np.asarray(x_now, float), inputs)
     return MPCPlan(True, str(status), inputs, states, float(problem.value), solve_s, setup_s,
