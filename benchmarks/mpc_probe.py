@@ -35,9 +35,12 @@ def _problem():
 
 
 def _controller_classes():
-    import ccdmpc.mpc.problem as problem
+    try:  # the sparse Eq. (11) controller's module, by its name in this checkout or older
+        import ccdmpc.mpc.sparse_qp as sparse_qp
+    except ImportError:
+        import ccdmpc.mpc.problem as sparse_qp
 
-    classes = [problem.CentralizedMPC]
+    classes = [sparse_qp.CentralizedMPC]
     try:
         from ccdmpc.mpc.exact_hold import ExactHoldMPC
 

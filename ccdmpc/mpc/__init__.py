@@ -5,9 +5,9 @@ from ccdmpc.mpc.backends import make_controller, register_qp_path
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.formulation import Formulation
 from ccdmpc.mpc.plan import MPCPlan
-from ccdmpc.mpc.problem import CentralizedMPC
 from ccdmpc.mpc.reduction import choose_model_reduction
 from ccdmpc.mpc.settings import MPCSettings
+from ccdmpc.mpc.sparse_qp import CentralizedMPC
 from ccdmpc.mpc.spec import (
     ControlSpec,
     InputTie,

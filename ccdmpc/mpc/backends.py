@@ -1,6 +1,7 @@
 """The MPC's QP paths: one formulation of Eqs. (11)-(12), the ways to transcribe and solve it.
 
-A *QP path* is a transcription of the formulation with its solve path. The manifest key
+A *QP path* is a transcription of the formulation
+(:class:`ccdmpc.mpc.formulation.Formulation`) with its solve path. The manifest key
 ``[controller] backend`` (``MPCSettings.backend``, a hashed settings field, hence its name)
 selects one; it is unrelated to a study's executor backend (``[run] backend``).
 :func:`make_controller` builds it. A QP path is a callable
@@ -11,7 +12,7 @@ selects one; it is unrelated to a study's executor backend (``[run] backend``).
     :class:`ccdmpc.mpc.exact_hold.ExactHoldMPC`: the exact-hold prediction condensed onto
     the free inputs, one persistent Clarabel solver (the default for ``"exact_hold"``).
 ``"sparse"``
-    :class:`ccdmpc.mpc.problem.CentralizedMPC`: Eq. (11) literally, states as variables,
+    :class:`ccdmpc.mpc.sparse_qp.CentralizedMPC`: Eq. (11) literally, states as variables,
     solved by cvxpy, for forward and backward Euler (their default).
 
 The test oracles (``tests/oracles``) are registered the same way by the tests that use
@@ -35,7 +36,7 @@ ALL_DISCRETIZATIONS = ("forward_euler", "backward_euler", "exact_hold")
 #: name -> (factory or "module:attribute", the discretizations it supports)
 QP_PATHS: dict[str, tuple[str | Callable, tuple[str, ...]]] = {
     "condensed": ("ccdmpc.mpc.exact_hold:ExactHoldMPC", ("exact_hold",)),
-    "sparse": ("ccdmpc.mpc.problem:CentralizedMPC", ("forward_euler", "backward_euler")),
+    "sparse": ("ccdmpc.mpc.sparse_qp:CentralizedMPC", ("forward_euler", "backward_euler")),
 }
 
 #: The QP path ``backend = "auto"`` means, per discretization.
@@ -62,8 +63,8 @@ class Controller(Protocol):
     retries: int
 
     def solve(self, lin, x_now, u_last, reference, sinks):
-        """One call: an :class:`ccdmpc.mpc.problem.MPCPlan` (see
-        :meth:`ccdmpc.mpc.problem.CentralizedMPC.solve`)."""
+        """One call: an :class:`ccdmpc.mpc.plan.MPCPlan` (see
+        :meth:`ccdmpc.mpc.sparse_qp.CentralizedMPC.solve`)."""
 
 
 def register_qp_path(name: str, factory: str | Callable,

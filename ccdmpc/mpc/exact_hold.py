@@ -146,7 +146,7 @@ class ExactHoldMPC:
 
     def solve(self, lin: LinearModel, x_now: np.ndarray, u_last: np.ndarray,
               reference: np.ndarray, sinks: np.ndarray) -> MPCPlan:
-        """One call (same contract as :meth:`ccdmpc.mpc.problem.CentralizedMPC.solve`); the
+        """One call (same contract as :meth:`ccdmpc.mpc.sparse_qp.CentralizedMPC.solve`); the
         plan also carries each step's mean state (``hold_means``)."""
         t_call = time.perf_counter()
         x_now = np.asarray(x_now, float)

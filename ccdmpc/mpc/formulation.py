@@ -20,7 +20,7 @@ energy price                ``price_factor (dF/dx x + dF/du u)``, ``F = prices_n
 subject to the prediction, the ties ``u[tie_inputs] = tie_offset + tie_slope x[tie_states]``
 and the band :meth:`Formulation.input_bounds` on the free inputs. Where each term is
 evaluated (at the stage's start, end or mean state) is the transcription's: the sparse
-Eq. (11) form (:class:`ccdmpc.mpc.problem.CentralizedMPC`) and the condensed exact-hold
+Eq. (11) form (:class:`ccdmpc.mpc.sparse_qp.CentralizedMPC`) and the condensed exact-hold
 form (:class:`ccdmpc.mpc.condensed_qp.CondensedQP`) read their numbers from here, and a
 solve path (:mod:`ccdmpc.mpc.cvxpy_path` or :mod:`ccdmpc.mpc.clarabel_path`) solves them.
 """

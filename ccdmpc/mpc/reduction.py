@@ -1,10 +1,15 @@
-"""Model reduction for the forward-Euler prediction model (paper Sec. III).
+"""Reductions of the prediction model: the states made algebraic before the MPC predicts.
 
-Setting chosen capacitances to zero turns fast states into algebraic ones so that the
-explicit Euler map ``x+ = x + dt C^-1 (A x + ...)`` is stable at the controller's step.
-The rule ``C_i / |A_ii| < dt`` is not enough (fast voltages get their speed through
-algebraic currents); this module zeroes, one at a time, the state
-that participates most in the worst unstable mode of the reduced Euler map.
+Setting chosen capacitances to zero turns fast states into algebraic ones.
+
+* For forward Euler (paper Sec. III, :func:`choose_model_reduction`) the explicit map
+  ``x+ = x + dt C^-1 (A x + ...)`` must be stable at the controller's step. The rule
+  ``C_i / |A_ii| < dt`` is not enough (fast voltages get their speed through algebraic
+  currents); the state that participates most in the worst unstable mode of the reduced
+  Euler map is zeroed, one at a time.
+* For the exact hold (:func:`choose_time_scale_reduction`) the modes faster than a time
+  constant are made quasi-steady, by the rule the plant's reduction shares
+  (:func:`ccdmpc.model.fast_modes.make_fast_modes_quasi_steady`).
 """
 
 from __future__ import annotations

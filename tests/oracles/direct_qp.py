@@ -118,7 +118,7 @@ class DirectClarabelMPC:
         self.compile_count, self.retries = 0, 0
 
     def solve(self, lin, x_now, u_last, reference, sinks) -> MPCPlan:
-        """One call (see :meth:`ccdmpc.mpc.problem.CentralizedMPC.solve`)."""
+        """One call (see :meth:`ccdmpc.mpc.sparse_qp.CentralizedMPC.solve`)."""
         t0 = time.perf_counter()
         model, spec, st = self.model, self.spec, self.settings
         x_now, u_last = np.asarray(x_now, float), np.asarray(u_last, float)
