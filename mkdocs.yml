@@ -58,7 +58,7 @@ nav:
   - Extending it:
       - Adding a problem: adding-a-problem.md
       - Adding an objective: adding-an-objective.md
-      - QP backends and plant integrators: backends-and-integrators.md
+      - QP paths and plant integrators: backends-and-integrators.md
   - API reference:
       - ccdmpc.graph: api/graph.md
       - ccdmpc.model: api/model.md
