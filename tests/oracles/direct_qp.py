@@ -1,17 +1,17 @@
-"""The oracle backend ``"direct_clarabel"``: the exact-hold MPC's QP assembled for Clarabel
-straight from the declared problem data.
+"""Test oracle ``"direct_clarabel"``: the exact-hold MPC's QP assembled for Clarabel straight
+from the declared problem data.
 
 It reads only the model (names, input bounds, edge flows), the :class:`ControlSpec`, the
 :class:`MPCSettings`, the prediction model's algebraic set and the call's linearization,
-and shares no code with the cvxpy backends: it eliminates the algebraic states itself
-(``numpy.linalg.solve``), discretizes the held step with one matrix exponential of Van
-Loan's matrix (``scipy.linalg.expm``), and writes its own input band, ties, soft bounds
+and shares no code with the production controllers: it eliminates the algebraic states
+itself (``numpy.linalg.solve``), discretizes the held step with one matrix exponential of
+Van Loan's matrix (``scipy.linalg.expm``), and writes its own input band, ties, soft bounds
 (with ``S >= 0`` as a constraint), input terms and energy price. Clarabel solves
 
     min 1/2 z'Pz + q'z   s.t.  Az + s = b,  s in {0}^p x R+^q
 
 over ``z = [x_1 .. x_N (dynamic states), u_0 .. u_{N-1}, S_1 .. S_N]`` (stage-major); the
-objective reported includes every constant, as the other backends' does.
+objective reported includes every constant, as the controllers' does.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ccdmpc.mpc.problem import MPCPlan
+from ccdmpc.mpc.plan import MPCPlan
 
 #: Clarabel settings of the oracle (tighter than the controllers').
 ORACLE_OPTIONS = {"max_iter": 400, "tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12,
@@ -107,7 +107,8 @@ class _QP:
 
 
 class DirectClarabelMPC:
-    """The oracle: same contract as the other backends (:mod:`ccdmpc.mpc.backends`)."""
+    """The oracle: same contract as the controllers
+    (:class:`ccdmpc.mpc.backends.Controller`)."""
 
     hold_stage_offset = 1
 
@@ -117,7 +118,7 @@ class DirectClarabelMPC:
         self.compile_count, self.retries = 0, 0
 
     def solve(self, lin, x_now, u_last, reference, sinks) -> MPCPlan:
-        """One call (see :meth:`ccdmpc.mpc.problem.CentralizedMPC.solve`)."""
+        """One call (see :meth:`ccdmpc.mpc.sparse_qp.CentralizedMPC.solve`)."""
         t0 = time.perf_counter()
         model, spec, st = self.model, self.spec, self.settings
         x_now, u_last = np.asarray(x_now, float), np.asarray(u_last, float)
