@@ -52,7 +52,7 @@ def test_the_committed_manifest():
     assert (m.problem, m.cycles) == ("bev", ("udds", "hwfet", "us06"))
     assert m.base.resolve() == BEV_BASE and m.comparison_base.resolve() == HEV_BASE
     assert m.comparison_problem == "hev" and m.workers == 2
-    assert m.tolerances == (2e-6, 3e-6, 5e-6, 7e-6)
+    assert m.tolerances == (2e-6, 3e-6, 7e-6, 1e-5)
     assert m.targets == Targets({"udds": 1.0}, 0, 0.0, 1e-4, 0.95)
     assert m.peaks["battery surface temperature (degC)"] == ("battery surface temperature",)
     assert "rectifier temperature" in m.peaks["power-electronics temperature (degC)"]
@@ -119,7 +119,9 @@ def test_the_plan(short_plan):
     assert {(r.problem, r.cycle.name, r.tolerance) for r in runs if r.role == "comparison"} \
         == {("hev", c, None) for c in manifest.cycles}
     for r in runs:
-        expected = 1e-5 if r.tolerance is None else r.tolerance  # the manifests' default
+        # the manifests' own tolerances: the BEV's 5e-6, the HEV's default 1e-5
+        default = 5e-6 if r.role == "subject" else 1e-5
+        expected = default if r.tolerance is None else r.tolerance
         assert r.plant.rtol == r.plant.atol == expected and r.limits.until_s == 20.0
         assert r.identity["settings"]["limits"]["until_s"] == 20.0
     assert len({json.dumps(r.identity, sort_keys=True) for r in runs}) == len(runs)
