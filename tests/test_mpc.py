@@ -1,7 +1,6 @@
 """The cvxpy MPC: DPP, agreement with the direct-Clarabel oracle, prediction quality,
 failure fallback and compile counting."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,8 +11,9 @@ from ccdmpc.linearization import linearize
 from ccdmpc.model import build_model
 from ccdmpc.mpc import CentralizedMPC, MPCSettings, choose_model_reduction
 from ccdmpc.mpc.backends import make_controller
-from ccdmpc.mpc.problem import MPCPlan
+from ccdmpc.mpc.plan import MPCPlan
 from ccdmpc_problems.toys import battery_bus
+from tests.oracles.direct_qp import DirectClarabelMPC
 
 #: The sparse Eq. (11) form these tests check (forward Euler, the paper's cost).
 SPARSE = {"discretization": "forward_euler", "band": "additive", "energy_price_scale": 0.0,
@@ -47,9 +47,8 @@ def test_condensed_mpc_matches_the_direct_clarabel_oracle(build, make_spec, refe
     x = model.consistent(model.initial_state, u, xs)
     lin = linearize(model, x, u, xs)
     sinks = np.tile(xs, (settings.horizon, 1))
-    plans = [make_controller(model, make_spec(), replace(settings, backend=backend),
-                             model.algebraic.copy()).solve(lin, x, u, reference, sinks)
-             for backend in ("condensed", "direct_clarabel")]
+    plans = [controller(model, make_spec(), settings, model.algebraic.copy()).solve(
+        lin, x, u, reference, sinks) for controller in (make_controller, DirectClarabelMPC)]
     assert all(p.success for p in plans)
     assert plans[0].objective == pytest.approx(plans[1].objective, rel=1e-6, abs=1e-8)
     scale = np.maximum(model.input_upper - model.input_lower, 1e-9)
@@ -86,7 +85,7 @@ def test_one_step_prediction_matches_nonlinear_plant():
     assert np.max(np.abs(plan.inputs[0] - u)) > 0  # the plan does move the input
     result = Plant(model).hold(0.0, settings.dt_s, x, plan.inputs[0])
     assert result.success
-    compare = [i for i in mpc.dyn]  # states that stay dynamic in the prediction
+    compare = [i for i in mpc.formulation.dyn]  # states that stay dynamic in the prediction
     predicted, actual = plan.states[1, compare], result.x[compare]
     # within 1 % of each state, and the one-step change has the right sign and size
     # (forward Euler over dt is first-order accurate: 25 % on the increment here)
@@ -169,7 +168,9 @@ def test_retry_settings_never_reach_the_next_call():
                                        settings)
     sinks = np.tile(xs, (settings.horizon, 1))
     # first attempts stop after one iteration (so they fail); the retry may run 400
-    mpc.BASE_OPTIONS = {"CLARABEL": {**CentralizedMPC.BASE_OPTIONS["CLARABEL"], "max_iter": 1}}
+    original_attempts = mpc.solver_attempts
+    first = {**original_attempts()[0], "max_iter": 1}
+    mpc.solver_attempts = lambda: [first, *original_attempts()[1:]]
     seen = []
     original = mpc.problem.solve
 

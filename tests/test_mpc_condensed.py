@@ -17,12 +17,12 @@ import scipy.linalg as sla
 
 from ccdmpc.linearization import linearize
 from ccdmpc.mpc import MPCSettings, make_controller
-from ccdmpc.mpc.direct_qp import DirectClarabelMPC
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
 from ccdmpc.mpc.hold_maps import eliminate_algebraic, hold_maps
-from ccdmpc.mpc.sparse_hold import solve_sparse_hold
 from ccdmpc.study.evaluate import problem_model
 from ccdmpc_problems.hev import BASE_DESIGN
+from tests.oracles.direct_qp import DirectClarabelMPC
+from tests.oracles.sparse_hold import solve_sparse_hold
 
 DATA = np.load(Path(__file__).parent / "data" / "hev_mpc_instances.npz")
 CALLS = range(DATA["x"].shape[0])
@@ -49,7 +49,7 @@ def instance(model, k):
 
 def maps_of(mpc, lin, sinks, method="exact"):
     r = lin.V @ np.asarray(sinks)[0] + lin.W
-    return hold_maps(lin, mpc.dyn, mpc.alg, mpc.settings.dt_s, r, method)
+    return hold_maps(lin, mpc.formulation.dyn, mpc.formulation.alg, mpc.settings.dt_s, r, method)
 
 
 def tight_plan(mpc, lin, x, u, ref, sinks):
@@ -68,12 +68,12 @@ def assert_same_optimum(mpc, plan, other, rel_objective, input_error, state_erro
     assert plan.success and other.success
     assert plan.objective == pytest.approx(other.objective, rel=rel_objective)
     applied = mpc.settings.inputs_applied
-    error = np.abs(plan.inputs[:applied] - other.inputs[:applied]) / mpc.input_range
+    error = np.abs(plan.inputs[:applied] - other.inputs[:applied]) / mpc.formulation.input_range
     assert error.max() <= input_error
     # the plan's predicted dynamic states are the other's (same inputs)
-    scale = 1.0 + np.abs(other.states[:applied + 1, mpc.dyn])
-    assert np.all(np.abs(plan.states[:applied + 1, mpc.dyn]
-                         - other.states[:applied + 1, mpc.dyn]) <= state_error * scale)
+    scale = 1.0 + np.abs(other.states[:applied + 1, mpc.formulation.dyn])
+    assert np.all(np.abs(plan.states[:applied + 1, mpc.formulation.dyn]
+                         - other.states[:applied + 1, mpc.formulation.dyn]) <= state_error * scale)
 
 
 @pytest.mark.parametrize("k", CALLS)
@@ -103,22 +103,22 @@ def test_condensed_optimum_equals_the_direct_clarabel_oracle(hev, k):
 
 
 @pytest.mark.parametrize("k", [0, 3])
-def test_lean_data_are_cvxpys_problem_data(hev, k):
-    """The lean path's Clarabel data are exactly what cvxpy's own chain produces."""
+def test_clarabel_path_data_are_cvxpys_problem_data(hev, k):
+    """The Clarabel path's data are exactly what cvxpy's own chain produces."""
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, k)
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     for p, v in values.items():
         p.value = v
-    data, _, inverse = mpc.problem.get_problem_data(cp.CLARABEL)
-    a, b, q, offset = mpc.lean.data(values)
-    A = mpc.lean.A_pattern.copy()
+    data, _, inverse = mpc.qp.problem.get_problem_data(cp.CLARABEL)
+    a, b, q, offset = mpc.clarabel.data(values)
+    A = mpc.clarabel.A_pattern.copy()
     A.data = a
     assert abs(A - data["A"]).max() <= 1e-12 * max(1.0, abs(data["A"]).max())
     np.testing.assert_allclose(b, data["b"], rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(q, data["c"], rtol=1e-13, atol=1e-12)
     assert offset == pytest.approx(inverse[-1]["offset"], rel=1e-13, abs=1e-12)
-    assert abs(mpc.lean.P - sp_triu(data["P"])).max() == 0.0
+    assert abs(mpc.clarabel.P - sp_triu(data["P"])).max() == 0.0
 
 
 def sp_triu(P):
@@ -127,19 +127,19 @@ def sp_triu(P):
     return sp.triu(sp.csc_matrix(P)).tocsc()
 
 
-def test_lean_solve_is_cvxpys_solve(hev):
+def test_clarabel_path_solve_is_cvxpys_solve(hev):
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, 2)
     values = mpc.parameter_values(maps_of(mpc, lin, sinks), lin, x, u, ref)
     options = {**TIGHT, "iterative_refinement_enable": True}
-    lean = mpc.lean.solve(values, [mpc.u_var], options)
+    result = mpc.clarabel.solve(values, [mpc.qp.u], options)
     for p, v in values.items():
         p.value = v
-    mpc.problem.solve(solver=cp.CLARABEL, **options)
-    assert lean.objective == pytest.approx(mpc.problem.value, rel=1e-10)
+    mpc.qp.problem.solve(solver=cp.CLARABEL, **options)
+    assert result.objective == pytest.approx(mpc.qp.problem.value, rel=1e-10)
     applied = mpc.settings.inputs_applied * model.n_inputs  # (the last stages' are flat)
-    error = np.abs(lean.values[mpc.u_var] - mpc.u_var.value)[:applied]
-    assert np.max(error / np.tile(mpc.input_range, mpc.settings.inputs_applied)) <= 1e-6
+    error = np.abs(result.values[mpc.qp.u] - mpc.qp.u.value)[:applied]
+    assert np.max(error / np.tile(mpc.formulation.input_range, mpc.settings.inputs_applied)) <= 1e-6
 
 
 @pytest.mark.parametrize("k", [1, 4])
@@ -148,7 +148,8 @@ def test_hold_maps_are_van_loans_exponential(hev, k):
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, k)
     r = lin.V @ sinks[0] + lin.W
-    F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, mpc.dyn, mpc.alg)
+    f = mpc.formulation
+    F, H, _ = eliminate_algebraic(lin.A.toarray(), lin.B.toarray(), lin.C, r, f.dyn, f.alg)
     n, q = F.shape[0], F.shape[0] + H.shape[1]
     big = np.zeros((2 * q, 2 * q))
     big[:n, :n], big[:n, n:q], big[:q, q:] = F, H, np.eye(q)  # dt = 1 s
@@ -169,26 +170,26 @@ def test_a_failed_first_attempt_is_retried_and_counted_and_never_leaks(hev):
     mpc.solver_attempts = lambda: [first, *original()[1:]]
     before = mpc.retries
     seen = []
-    solve = mpc.lean.solve
+    solve = mpc.clarabel.solve
 
     def recording(values, wanted, options=None):
         out = solve(values, wanted, options)
-        seen.append(mpc.lean.solver.get_settings().max_iter)
+        seen.append(mpc.clarabel.solver.get_settings().max_iter)
         return out
 
-    mpc.lean.solve = recording
+    mpc.clarabel.solve = recording
     try:
         for _ in range(2):
             assert mpc.solve(lin, x, u, ref, sinks).success
     finally:
         mpc.solver_attempts = original
-        del mpc.lean.solve
+        del mpc.clarabel.solve
     assert mpc.retries == before + 2
     assert seen == [1, 200, 1, 200]  # every call starts from its first attempt's settings
 
 
 def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
-    import ccdmpc.mpc.lean as lean_module
+    import ccdmpc.mpc.clarabel_path as clarabel_path
 
     model, spec, mpc = hev
     lin, x, u, ref, sinks = instance(model, 0)
@@ -203,8 +204,8 @@ def test_a_solver_error_is_a_failed_plan(hev, monkeypatch):
         def solve(self):
             raise RuntimeError("forced failure")
 
-    monkeypatch.setattr(mpc.lean, "solver", Broken())
-    monkeypatch.setattr(lean_module.clarabel, "DefaultSolver", Broken)
+    monkeypatch.setattr(mpc.clarabel, "solver", Broken())
+    monkeypatch.setattr(clarabel_path.clarabel, "DefaultSolver", Broken)
     plan = mpc.solve(lin, x, u, ref, sinks)
     assert not plan.success and "forced failure" in plan.status
     monkeypatch.undo()

@@ -1,11 +1,13 @@
-"""Centralized MPC of Eqs. (10)-(12): one DPP-parameterized cvxpy problem per structure."""
+"""The MPC of Eqs. (10)-(12): one formulation, its transcriptions and their solve paths."""
 
 from ccdmpc.model.energy import EnergyAccounting
-from ccdmpc.mpc.backends import make_controller, register_backend
+from ccdmpc.mpc.backends import make_controller, register_qp_path
 from ccdmpc.mpc.exact_hold import ExactHoldMPC
-from ccdmpc.mpc.problem import CentralizedMPC, MPCPlan
+from ccdmpc.mpc.formulation import Formulation
+from ccdmpc.mpc.plan import MPCPlan
 from ccdmpc.mpc.reduction import choose_model_reduction
 from ccdmpc.mpc.settings import MPCSettings
+from ccdmpc.mpc.sparse_qp import CentralizedMPC
 from ccdmpc.mpc.spec import (
     ControlSpec,
     InputTie,
@@ -20,6 +22,7 @@ __all__ = [
     "ControlSpec",
     "EnergyAccounting",
     "ExactHoldMPC",
+    "Formulation",
     "InputTie",
     "MPCPlan",
     "MPCSettings",
@@ -29,5 +32,5 @@ __all__ = [
     "TrackedState",
     "choose_model_reduction",
     "make_controller",
-    "register_backend",
+    "register_qp_path",
 ]

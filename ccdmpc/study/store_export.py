@@ -53,6 +53,7 @@ IDENTITY = {
     "generations": ("study", "generation"),
     "progress": ("study", "session", "generation"),
     "reruns": ("key",),
+    "cross_evaluations": ("of_key", "key"),
 }
 
 
@@ -234,6 +235,18 @@ def export_store(store_path, out_path) -> dict[str, dict[str, int]]:
         counts = summary.setdefault(r["table"], {"put": 0, "delete": 0})
         counts[r["op"]] += 1
     return summary
+
+
+def summary_line(summary: dict[str, dict[str, int]], store_path, out_path) -> str:
+    """What :func:`export_store` of ``store_path`` appended to ``out_path`` (its
+    ``summary``), in one line."""
+    if not summary:
+        return f"{out_path} is up to date with {store_path}"
+    parts = [f"{table} " + ", ".join(([str(n["put"])] if n["put"] else [])
+                                     + ([f"{n['delete']} deleted"] if n["delete"] else []))
+             for table, n in summary.items()]
+    total = sum(n["put"] + n["delete"] for n in summary.values())
+    return f"appended {total} lines to {out_path}: " + ", ".join(parts)
 
 
 def _insert(db: sqlite3.Connection, table: str, rows: list[dict], where: Path) -> None:
