@@ -6,7 +6,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 .PHONY: run validation test test-all bench tables short-studies studies export reruns prune \
-	cross-evaluation robustness lint docs clean clean-numba bev-validation
+	cross-evaluation robustness lint docs clean clean-numba bev-validation \
+	bev-study bev-tables
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -120,6 +121,23 @@ robustness: $(STAMP)
 bev-validation: $(STAMP)
 	$(PY) -m ccdmpc.cli validate-cycles experiments/bev/validation.toml \
 		--out results/bev/validation --report results/bev/validation.md --workers 2
+
+# The BEV's co-design study (experiments/bev/simultaneous.toml, GA 70 x 10 over the full
+# UDDS; resumable), the reruns of its initial and best designs at rtol = atol 2e-6, 3e-6,
+# 5e-6 and 7e-6, then the text export of its store.
+BEV_STORE  := results/bev_studies.sqlite
+BEV_EXPORT := results/bev_studies.jsonl
+BEV_ROLES  := --plant-only bev_simultaneous --simultaneous bev_simultaneous
+bev-study: $(STAMP)
+	$(PY) -m ccdmpc.cli optimize experiments/bev/simultaneous.toml --resume; status=$$?; \
+	$(PY) -m ccdmpc.cli export-store $(BEV_STORE) $(BEV_EXPORT) || exit 1; \
+	test $$status -eq 0 || exit $$status; \
+	$(PY) -m ccdmpc.cli reruns --store $(BEV_STORE) $(BEV_ROLES); status=$$?; \
+	$(PY) -m ccdmpc.cli export-store $(BEV_STORE) $(BEV_EXPORT) || exit 1; exit $$status
+
+# The BEV study's report from its store: results/bev/study.md
+bev-tables: $(STAMP)
+	$(PY) -m ccdmpc.cli report bev_simultaneous --store $(BEV_STORE) --out results/bev/study.md
 
 lint: $(STAMP)
 	$(PY) -m ruff check ccdmpc problems tests benchmarks

@@ -218,7 +218,7 @@ def test_the_checker_finds_a_cycle():
 
 
 def _without_help_texts(source: str) -> str:
-    """``cli.py`` with the string values of ``help=`` keywords blanked out."""
+    """``ccdmpc/cli/parser.py`` with the string values of ``help=`` keywords blanked out."""
     tree = ast.parse(source)
     spans = set()
     for node in ast.walk(tree):
@@ -235,12 +235,13 @@ def _without_help_texts(source: str) -> str:
 
 
 def test_the_framework_names_no_particular_problem():
-    """Nothing under ccdmpc/ says "hev" (any case), except the CLI's help texts."""
+    """Nothing under ccdmpc/ says "hev" (any case), except the CLI's help texts
+    (``ccdmpc/cli/parser.py``)."""
     found = []
     for path in sorted(p for p in PACKAGE.rglob("*") if p.is_file()
                        and "__pycache__" not in p.parts):
         text = path.read_text(errors="replace")
-        if path.name == "cli.py" and path.parent == PACKAGE:
+        if path == PACKAGE / "cli" / "parser.py":
             text = _without_help_texts(text)
         found += [f"{path.relative_to(ROOT)}: {m.group(0)!r}"
                   for m in re.finditer(r".{0,30}hev.{0,30}", text, re.IGNORECASE)]

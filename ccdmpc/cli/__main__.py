@@ -1,0 +1,7 @@
+"""``python -m ccdmpc.cli``."""
+
+import sys
+
+from ccdmpc.cli import main
+
+sys.exit(main())
