@@ -48,6 +48,7 @@ INVOCATION_TABLE_FILES = frozenset({
     "tests/study/test_study_resume.py",
     "tests/study/test_study_runs.py",
     "tests/study/test_study_status.py",
+    "tests/study/test_study_report.py",
     "tests/study/test_study_store.py",
     "tests/study/test_study_tables.py",
     "tests/study/test_worker_loss.py",
