@@ -164,6 +164,20 @@ def test_every_run_is_keyed_like_an_evaluation_of_its_one_cycle_manifest(studies
                                                          "WHERE key = ?", (of_key,))[0][0])
 
 
+def test_the_reruns_stored_are_copied_not_simulated_again(studies, tmp_path):
+    store = tmp_path / "with_reruns.sqlite"
+    shutil.copy(studies.store, store)
+    assert main(["reruns", "--store", str(store), "--workers", "1", "--tolerances",
+                 "2e-6"]) == 0
+    plan = plan_cross_evaluation(store, STUDIES, studies.cycles, tolerances=(2e-6,))
+    sources = {(r.study, r.cycle, r.rtol): r.source for r in plan.runs}
+    for study in ("plant_only", "sequential", "simultaneous"):
+        assert sources[(study, "udds", 1e-5)] == "evaluations"
+        assert sources[(study, "udds", 2e-6)] == "reruns"
+        assert sources[(study, "hwfet", 2e-6)] == ""
+    assert len(plan.runs) == 4 * 3 * 2
+
+
 def simulate(folder, tmp_path, design, cycle, tolerance=None) -> dict:
     """``ccdmpc simulate`` of ``design`` on ``cycle`` (4 s) at ``tolerance``: its metrics."""
     table = {"run": {"problem": "toys.thermal_loop", "cycle": str(folder / f"{cycle}.csv"),
