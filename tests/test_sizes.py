@@ -1,14 +1,12 @@
-"""Modules and functions stay short enough to read, in the packages that carry the numerics
-and the runs: ``closedloop``, ``study``, ``mpc``, ``model`` and ``integrate``.
+"""Modules and functions stay short enough to read.
 
-* A module has at most :data:`MODULE_LINES` lines.
-* A function or method has at most :data:`FUNCTION_LINES` lines, from its ``def`` to its
-  last line (its decorators not counted, its docstring counted). A function compiled by
-  numba (decorated ``@njit`` or ``@jit``, bare, called or as ``numba.njit``) is exempt: it
-  is one loop nest that compiled code runs, and splitting it would change what numba
-  compiles.
-* :data:`LONG_FUNCTIONS` lists the functions allowed to be longer for now, each with its
-  length today, which it may not exceed; an entry that fits the limit again must go.
+* A module of ``ccdmpc/`` or ``problems/`` has at most :data:`MODULE_LINES` lines.
+* A function or method of the packages that carry the numerics and the runs
+  (``closedloop``, ``study``, ``mpc``, ``model`` and ``integrate``) has at most
+  :data:`FUNCTION_LINES` lines, from its ``def`` to its last line (its decorators not
+  counted, its docstring counted). A function compiled by numba (decorated ``@njit`` or
+  ``@jit``, bare, called or as ``numba.njit``) is exempt: it is one loop nest that compiled
+  code runs, and splitting it would change what numba compiles.
 """
 
 from __future__ import annotations
@@ -23,17 +21,6 @@ PACKAGES = ("closedloop", "study", "mpc", "model", "integrate")
 
 MODULE_LINES = 400
 FUNCTION_LINES = 60
-
-#: ``"path:qualified name"`` -> its length in lines today. Each assembles one whole QP of
-#: the MPC in one pass (its variables, constraints and cost terms in the order the QP is
-#: stacked); splitting them is work for the MPC's own bit-identity checks, not a change to
-#: make in passing.
-LONG_FUNCTIONS = {
-    "ccdmpc/mpc/direct_qp.py:DirectClarabelMPC.solve": 89,  # the oracle QP, assembled
-    "ccdmpc/mpc/problem.py:CentralizedMPC._build": 76,  # the DPP problem's declaration
-    "ccdmpc/mpc/sparse_hold.py:solve_sparse_hold": 96,  # the sparse exact-hold QP
-}
-
 
 def package_modules() -> list[Path]:
     return sorted(p for package in PACKAGES for p in (ROOT / "ccdmpc" / package).rglob("*.py")
@@ -75,24 +62,21 @@ def function_lengths() -> dict[str, int]:
     return out
 
 
+def all_modules() -> list[Path]:
+    return sorted(p for folder in ("ccdmpc", "problems") for p in (ROOT / folder).rglob("*.py")
+                  if "__pycache__" not in p.parts)
+
+
 def test_no_module_is_too_long():
-    long = {str(p.relative_to(ROOT)): n for p in package_modules()
+    long = {str(p.relative_to(ROOT)): n for p in all_modules()
             if (n := len(p.read_text().splitlines())) > MODULE_LINES}
     assert not long, f"modules over {MODULE_LINES} lines: {long}"
 
 
 def test_no_function_is_too_long():
     lengths = function_lengths()
-    long = {name: n for name, n in lengths.items()
-            if n > LONG_FUNCTIONS.get(name, FUNCTION_LINES)}
-    assert not long, f"functions over {FUNCTION_LINES} lines (or longer than listed): {long}"
-
-
-def test_the_long_functions_listed_are_still_long():
-    lengths = function_lengths()
-    stale = {name: lengths.get(name) for name in LONG_FUNCTIONS
-             if lengths.get(name, 0) <= FUNCTION_LINES}
-    assert not stale, f"drop from LONG_FUNCTIONS (gone, or within the limit): {stale}"
+    long = {name: n for name, n in lengths.items() if n > FUNCTION_LINES}
+    assert not long, f"functions over {FUNCTION_LINES} lines: {long}"
 
 
 @pytest.mark.parametrize("source, exempt", [
@@ -111,3 +95,9 @@ def test_qualified_names_name_methods_and_nested_functions():
     tree = ast.parse("class A:\n    def f(self):\n        def g():\n            pass\n"
                      "def h():\n    pass\n")
     assert [name for name, _ in functions(tree)] == ["A.f", "A.f.g", "h"]
+
+
+def test_a_long_function_is_measured_from_def_to_its_last_line():
+    source = "@property\ndef f(self):\n" + "    x = 1\n" * 70
+    (name, node), = functions(ast.parse(source))
+    assert node.end_lineno - node.lineno + 1 == 71 > FUNCTION_LINES
