@@ -30,7 +30,7 @@ def golden_metrics(dt_s: float, until_s: float = UNTIL_S, rtol: float | None = N
     from ccdmpc.closedloop.loop import run_closed_loop
     from ccdmpc.problem import problems_package
     from ccdmpc.study.evaluate import problem_model
-    from ccdmpc.study.manifest import load_simulation_manifest
+    from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
     problems_package()
     manifest = load_simulation_manifest(MANIFEST, until_override=until_s)

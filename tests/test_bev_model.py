@@ -209,7 +209,7 @@ def test_design_space_has_the_three_heat_exchangers_the_strings_and_phi():
 def test_the_registry_finds_the_bev_by_name_and_folder_and_the_manifest_loads():
     from pathlib import Path
 
-    from ccdmpc.study.manifest import load_simulation_manifest
+    from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
     by_name, by_folder = get_problem("bev"), get_problem("problems/bev")
     assert by_name == by_folder and by_name.build_system is bev.build_system

@@ -129,7 +129,7 @@ def test_model_command_on_the_hev_folder_with_picture(tmp_path, capsys):
 
 
 def test_validation_report_shows_paper_beside_ours(tmp_path):
-    from ccdmpc.study.validation import write_validation_report
+    from ccdmpc.results.validation_report import write_validation_report
 
     metrics = {"status": "ok", "simulated_s": 1369.0, "wall_s": 200.0,
                "mean_abs_speed_error_mph": 1.5,

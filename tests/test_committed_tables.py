@@ -9,6 +9,7 @@ figures themselves are compared by the data they plot.
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -85,3 +86,23 @@ def test_a_changed_table_is_caught(tmp_path, monkeypatch):
     table = Path(out) / "tables" / "table3.md"
     table.write_text(table.read_text().replace("Table 3", "Table 3 "))
     assert table.read_bytes() != committed(table.as_posix())
+
+
+def test_the_validation_page_regenerates_from_the_committed_runs(tmp_path):
+    """``results/validation.md`` is what the committed ``metrics.json`` of the validation run
+    and of its variants make (``make run`` writes both; the page only reads them)."""
+    from ccdmpc.results.validation_report import write_validation_report
+
+    runs_root = ROOT / "results" / "validation"
+    if committed("results/validation.md") is None:
+        pytest.skip("results/validation.md is not committed")
+    metrics = json.loads(committed("results/validation/metrics.json"))
+    runs = {"base": metrics}
+    for variant in sorted(p.name for p in (runs_root / "variants").iterdir() if p.is_dir()):
+        blob = committed(f"results/validation/variants/{variant}/metrics.json")
+        if blob is not None:
+            runs[variant] = json.loads(blob)
+    page = write_validation_report(tmp_path, metrics, Path("experiments/validate_base.toml"),
+                                   runs=runs)
+    assert page.read_bytes() == committed("results/validation.md"), (
+        "results/validation.md differs from what its committed runs make: run make run")

@@ -35,7 +35,7 @@ from ccdmpc.study.cycle_validation_manifest import (
     Targets,
     load_cycle_validation,
 )
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.robustness import KEPT, KEPT_AUDIT, KEPT_CHECK
 from ccdmpc.study.run_records import is_current, read_record, write_record
 

@@ -134,7 +134,7 @@ def test_simulate_refuses_a_cycle_option_beyond_the_vehicle(tmp_path, capsys):
 
 
 def test_a_problem_without_vehicle_limits_is_not_checked(tmp_path):
-    from ccdmpc.study.manifest import load_simulation_manifest
+    from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
     _fast_csv(tmp_path, factor=1000.0)
     assert get_problem("toys.battery_bus").vehicle_limits is None

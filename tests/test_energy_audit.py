@@ -95,7 +95,7 @@ def hev_600s():
     The plant runs at rtol = atol = 1e-6: the balance residual measures the integrator's
     own error on the large thermal energies (c T with T in degC), 1e-4 of the supplied
     energy at the default 1e-5 and 2e-6 at 1e-7 (measured over 100 s)."""
-    from ccdmpc.study.manifest import load_simulation_manifest
+    from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
     manifest = load_simulation_manifest(ROOT / "experiments" / "validate_base.toml",
                                         until_override=600.0)
@@ -150,7 +150,7 @@ def test_hev_engine_never_runs_backwards_nor_fuels_at_rest(hev_600s):
 
 def test_undersized_battery_ends_failed_with_the_soc_reason():
     from ccdmpc.closedloop import ClosedLoopSettings
-    from ccdmpc.study.manifest import load_simulation_manifest
+    from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
     manifest = load_simulation_manifest(ROOT / "experiments" / "validate_base.toml",
                                         until_override=300.0)

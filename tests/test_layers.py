@@ -338,3 +338,13 @@ def test_installing_adds_no_top_level_problems_package():
                 if p.parent != ROOT / "problems"} | {"ccdmpc_problems"}
     on_disk = {p for p in on_disk if "__pycache__" not in p and "data" not in p.split(".")}
     assert packages == on_disk
+
+
+def test_one_read_path_into_a_store():
+    """Reading a store goes through :class:`ccdmpc.study.reader.StoreReader`: no other
+    module of the package opens one read-only itself."""
+    found = [f"{path.relative_to(ROOT)}:{k}" for path in sorted(PACKAGE.rglob("*.py"))
+             if path != PACKAGE / "study" / "reader.py"
+             for k, line in enumerate(path.read_text().splitlines(), 1)
+             if ".open_readonly(" in line and "def open_readonly" not in line]
+    assert not found, f"read-only opens outside StoreReader: {found}"

@@ -27,12 +27,9 @@ from ccdmpc.objectives import (
     objective_metrics,
 )
 from ccdmpc.problem import Problem, ProblemError
-from ccdmpc.study.manifest import (
-    ManifestError,
-    load_simulation_manifest,
-    objective_settings_from_table,
-)
+from ccdmpc.study.manifest_tables import ManifestError, objective_settings_from_table
 from ccdmpc.study.simulate import summary_table
+from ccdmpc.study.simulation_manifest import load_simulation_manifest
 from ccdmpc.study.store import Store
 from ccdmpc.study.versions import digest
 from ccdmpc_problems.toys import battery_bus

@@ -19,7 +19,7 @@ from ccdmpc.results.robustness_report import (
     write_report,
 )
 from ccdmpc.study.divergence import departures, growth, signal_scales
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.robustness import draw_designs, load_manifest, plan_runs
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ from ccdmpc.problem import ProblemError
 from ccdmpc.results.explore import ExploreError
 from ccdmpc.study.cross_evaluation import CrossEvaluationError
 from ccdmpc.study.executors import ExecutionError
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.resimulate import ResimulationError
 from ccdmpc.study.store import StoreError
 

@@ -51,10 +51,12 @@ def cmd_simulate(args) -> int:
 
 def cmd_run_main(args) -> int:
     """``ccdmpc run-main``."""
+    from ccdmpc.results.validation_report import write_validation_report
     from ccdmpc.study.validation import run_validation
 
-    run_validation(Path(args.manifest), Path(args.out), until_s=args.until,
-                   variants=Path(args.variants) if args.variants else None)
+    done = run_validation(Path(args.manifest), Path(args.out), until_s=args.until,
+                          variants=Path(args.variants) if args.variants else None)
+    write_validation_report(Path(args.out), done.metrics, Path(args.manifest), runs=done.runs)
     return 0
 
 

@@ -36,7 +36,7 @@ from ccdmpc.closedloop.cycle import DriveCycle
 from ccdmpc.study import versions
 from ccdmpc.study.evaluate import composed_problem
 from ccdmpc.study.executors import ExecutionError, make_executor
-from ccdmpc.study.manifest import check_vehicle_limits, resolve_cycle
+from ccdmpc.study.manifest_tables import check_vehicle_limits, resolve_cycle
 from ccdmpc.study.reader import StoreReader
 from ccdmpc.study.reported import RERUN_TOLERANCES
 from ccdmpc.study.reruns import checked_manifest, rerun_manifest

@@ -35,7 +35,7 @@ from ccdmpc.integrate.plant import PlantSettings
 from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.objectives.settings import ObjectiveSettings
 from ccdmpc.study.cycle_validation_manifest import CycleValidationManifest
-from ccdmpc.study.manifest import load_simulation_manifest, resolve_cycle
+from ccdmpc.study.manifest_tables import resolve_cycle
 from ccdmpc.study.robustness import KEPT, KEPT_AUDIT, KEPT_CHECK
 from ccdmpc.study.run_records import (
     is_current,
@@ -44,6 +44,7 @@ from ccdmpc.study.run_records import (
     run_in_pool,
     write_record,
 )
+from ccdmpc.study.simulation_manifest import load_simulation_manifest
 from ccdmpc.study.versions import EVALUATION_VERSION, canonical, cycle_digest, model_version
 
 #: Figures kept besides the robustness report's :data:`KEPT`.

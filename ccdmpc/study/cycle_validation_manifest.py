@@ -32,14 +32,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccdmpc.problem import get_problem
-from ccdmpc.study.manifest import (
+from ccdmpc.study.manifest_tables import (
     ManifestError,
     check_vehicle_limits,
-    load_simulation_manifest,
     read_toml,
     resolve_cycle,
     typed,
 )
+from ccdmpc.study.simulation_manifest import load_simulation_manifest
 
 _KEYS = {"problem", "base", "cycles", "tolerances", "workers", "comparison", "peaks",
          "targets"}

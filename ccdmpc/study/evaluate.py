@@ -16,7 +16,7 @@ from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.mpc.spec import ControlSpec
 from ccdmpc.objectives.settings import ObjectiveSettings
 from ccdmpc.problem import Problem, get_problem
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,9 @@ from ccdmpc.objectives import minimized_objective
 from ccdmpc.study import versions
 from ccdmpc.study.best_design import best_design, best_of
 from ccdmpc.study.executors import ExecutionError, make_executor
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.population import PopulationEvaluator, format_duration
+from ccdmpc.study.reader import StoreReader
 from ccdmpc.study.store import Store, StoreError
 from ccdmpc.study.study_manifest import StudyManifest, load_study_manifest
 
@@ -62,7 +63,7 @@ def resolve_from_study(manifest: StudyManifest, store_path: Path, model_version:
     if not store_path.is_file():
         raise ManifestError(f"{where}: study {ref.study!r} not found: store {store_path} does "
                             "not exist (run that study first)")
-    store = Store.open_readonly(store_path)
+    store = StoreReader(store_path)
     try:
         other = store.study(ref.study)
         if other is None:
@@ -137,7 +138,7 @@ def prepare(manifest_path, store_path=None) -> PreparedStudy:
     except ValueError as exc:
         raise ManifestError(f"{manifest.path}: [variables] {exc}") from None
     if store_path.exists():  # refuse a wrong store before anything is written
-        Store.open_readonly(store_path).close()
+        StoreReader(store_path).close()
     return PreparedStudy(manifest, store_path, space, model_version,
                          versions.evaluation_version(), manifest.settings_hash())
 

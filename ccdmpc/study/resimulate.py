@@ -20,7 +20,7 @@ from pathlib import Path
 from ccdmpc.objectives import TOTALS
 from ccdmpc.study.evaluate import composed_problem, evaluate_design
 from ccdmpc.study.figures import plot_run
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.simulate import summary_table
 from ccdmpc.study.study_manifest import StudyManifest, load_study_manifest
 

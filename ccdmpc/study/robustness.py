@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 
 #: The figures each run keeps (metrics keys; the energy audit's and the prediction
 #: check's as ``audit.<key>`` / ``check.<key>``).

@@ -18,7 +18,7 @@ from ccdmpc.objectives import metric_names
 from ccdmpc.study.cycle_set import CycleSetResult, run_cycle_set
 from ccdmpc.study.evaluate import composed_problem, evaluate_design, problem_model
 from ccdmpc.study.figures import plot_run
-from ccdmpc.study.manifest import SimulationManifest, load_simulation_manifest
+from ccdmpc.study.simulation_manifest import SimulationManifest, load_simulation_manifest
 
 #: What the summary prints after the objectives and their totals (:func:`metric_names`).
 RUN_SUMMARY_KEYS = ("mean_abs_speed_error_mph", "mpc_calls", "mpc_failures", "mpc_compiles",

@@ -12,7 +12,8 @@ import socket
 from pathlib import Path
 
 from ccdmpc.study.population import format_duration
-from ccdmpc.study.store import Store, StoreError, process_alive
+from ccdmpc.study.reader import StoreReader
+from ccdmpc.study.store import StoreError, process_alive
 
 
 def _state(record: dict) -> str:
@@ -33,7 +34,7 @@ def _value(v) -> str:
 
 def status_report(store_path: str | Path, name: str) -> str:
     """The status of study ``name`` as lines of text (raises StoreError for bad input)."""
-    store = Store.open_readonly(store_path)
+    store = StoreReader(store_path)
     try:
         record = store.study(name)
         if record is None:

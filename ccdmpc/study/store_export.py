@@ -37,6 +37,7 @@ import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
 
+from ccdmpc.study.reader import StoreReader
 from ccdmpc.study.store import Store, StoreError
 from ccdmpc.study.store_schema import SCHEMA_VERSION
 
@@ -143,7 +144,7 @@ def store_rows(db: sqlite3.Connection) -> dict[str, list[dict]]:
 
 def _snapshot(store_path: Path) -> dict[str, list[dict]]:
     """The store's rows in one read transaction (a consistent picture of a running study)."""
-    store = Store.open_readonly(store_path)
+    store = StoreReader(store_path)
     try:
         store.db.execute("BEGIN")
         try:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ccdmpc.study.reader import StoreReader
 from ccdmpc.study.store import Store, StoreError
 
 #: Tables of runs made again of a stored evaluation (``of_key``), by their identity.
@@ -76,7 +77,7 @@ def prune_store(path, keep: str, dry_run: bool = False) -> dict[str, int]:
         raise StoreError("--keep-version: expected an evaluation version")
     if not path.is_file():
         raise StoreError(f"{path}: store not found")
-    store = Store.open_readonly(path) if dry_run else Store.open(path)
+    store = StoreReader(path) if dry_run else Store.open(path)
     try:
         tables = store.tables()
         if not dry_run:

@@ -58,7 +58,7 @@ from ccdmpc.mpc.settings import MPCSettings
 from ccdmpc.objectives import ObjectiveSettings, minimizable_metrics
 from ccdmpc.study.cycle_set import CycleSet
 from ccdmpc.study.executors import BACKENDS
-from ccdmpc.study.manifest import (
+from ccdmpc.study.manifest_tables import (
     ManifestError,
     check_sections,
     check_vehicle_limits,

@@ -15,8 +15,8 @@ from ccdmpc.closedloop.record import ClosedLoopResult
 from ccdmpc.objectives import ObjectiveSettings
 from ccdmpc.study import versions
 from ccdmpc.study.cycle_set import CycleSet, WeightedCycle, aggregate_metrics, run_cycle_set
-from ccdmpc.study.manifest import load_simulation_manifest
 from ccdmpc.study.optimize import run_study
+from ccdmpc.study.simulation_manifest import load_simulation_manifest
 from ccdmpc.study.store import Store, StoreError
 from ccdmpc.study.study_manifest import load_study_manifest
 

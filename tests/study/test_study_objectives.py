@@ -15,7 +15,7 @@ import pytest
 
 from ccdmpc.objectives import ObjectiveSettings
 from ccdmpc.study.evaluate import evaluate_design
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.optimize import run_study
 from ccdmpc.study.study_manifest import load_study_manifest
 

@@ -6,7 +6,7 @@ import pytest
 from study_helpers import snapshot
 
 from ccdmpc.study import versions
-from ccdmpc.study.manifest import ManifestError
+from ccdmpc.study.manifest_tables import ManifestError
 from ccdmpc.study.optimize import run_study
 from ccdmpc.study.store import Store
 

@@ -1,8 +1,8 @@
-"""The validation report's robustness rows (ccdmpc.study.validation_variants)."""
+"""The validation report's robustness rows (ccdmpc.results.validation_report)."""
 
 import pytest
 
-from ccdmpc.study.validation_variants import robustness_table
+from ccdmpc.results.validation_report import robustness_table
 
 
 def _run(j_st, j_en, err, j_sc=0.0):
