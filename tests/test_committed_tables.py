@@ -47,7 +47,7 @@ def committed(relative: str) -> bytes | None:
 def _compared(out: Path) -> list[Path]:
     """The tables, front CSVs and figure data a tables run writes under ``out``."""
     return sorted([*(out / "tables").glob("*.md"), *(out / "tables").glob("*.csv"),
-                   *(out / "figures").glob("*.csv")])
+                   *(out / "figures").glob("*.csv"), *out.glob("studies.md")])
 
 
 @pytest.mark.parametrize("target", sorted(TARGETS))
@@ -58,8 +58,12 @@ def test_tables_regenerate_exactly_from_the_committed_store(target, tmp_path, mo
         pytest.skip(f"{store} is not committed")
     (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
     (tmp_path / store).write_bytes(blob)
+    causes = Path(out) / "causes.toml"  # what make tables cites, if committed
+    if committed(causes.as_posix()) is not None:
+        (tmp_path / causes).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / causes).write_bytes(committed(causes.as_posix()))
     monkeypatch.chdir(tmp_path)  # the tables name the store by the path they are given
-    write_tables(store, Path(out), names=names or None)
+    write_tables(store, Path(out), names=names or None, causes=causes)
     for study in so_far:
         partial_study_report(Path(store), study, Path(out) / "tables" / f"{study}_so_far.md")
     written = _compared(Path(out))

@@ -14,6 +14,7 @@ from ccdmpc.closedloop.cycle import CycleError
 from ccdmpc.graph.errors import ModelDeclarationError
 from ccdmpc.problem import ProblemError
 from ccdmpc.results.explore import ExploreError
+from ccdmpc.results.studies_report import CausesError
 from ccdmpc.study.cross_evaluation import CrossEvaluationError
 from ccdmpc.study.executors import ExecutionError
 from ccdmpc.study.manifest import ManifestError
@@ -21,7 +22,7 @@ from ccdmpc.study.resimulate import ResimulationError
 from ccdmpc.study.store import StoreError
 
 USER_ERRORS = (ManifestError, CycleError, ProblemError, ModelDeclarationError, StoreError,
-               ExploreError, ResimulationError, CrossEvaluationError)
+               ExploreError, ResimulationError, CrossEvaluationError, CausesError)
 
 
 def main(argv: list[str] | None = None) -> int:

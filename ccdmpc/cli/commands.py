@@ -83,7 +83,8 @@ def cmd_tables(args) -> int:
 
     StoreReader(args.store).close()  # a missing or foreign store: nothing written
     out = ensure_writable(args.out)
-    written = write_tables(args.store, out, names=_study_names(args))
+    causes = Path(args.causes) if args.causes else out / "causes.toml"
+    written = write_tables(args.store, out, names=_study_names(args), causes=causes)
     print("\n".join(f"wrote {path}" for path in written))
     if out / "robust.md" not in written:  # the cross-evaluation report
         print(f"{out / 'robust.md'}: not run (study {args.robust!r} is not in the store)")

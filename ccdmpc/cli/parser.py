@@ -66,6 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--so-far", dest="so_far", action="append", default=[], metavar="STUDY",
                    help="also list every stored evaluation of STUDY, finished generations "
                         "or not (OUT/tables/STUDY_so_far.md); repeatable")
+    p.add_argument("--causes", default=None,
+                   help="the measured causes of differences from the paper that "
+                        "OUT/studies.md cites (TOML, [[cause]] figures/designs/text; "
+                        "default OUT/causes.toml, none if missing)")
     p.add_argument("--trajectories", action="store_true",
                    help="also re-simulate the best designs: OUT/trajectories/*/ CSVs and "
                         "Figs. 5-6 (one closed loop per design)")

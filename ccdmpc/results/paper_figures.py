@@ -102,3 +102,29 @@ def figure_spider(designs: dict, weights: dict, reference: Reference | None,
     _write_data(path, ("panel", "design", "objective", "weighted_value"), plotted)
     plt.close(fig)
     return path
+
+
+def figure_convergence(studies: dict, path: Path) -> Path:
+    """The best value of the minimized objective after each generation, one line per
+    stored study (log scale); the plotted values also go to :func:`figure_data_path`."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    plotted = []
+    for study in studies.values():
+        if not study.exists or not study.generations:
+            continue
+        points = [(g["generation"], g["best_value"]) for g in study.generations
+                  if g["best_value"] is not None]
+        plotted += [(study.name, g, float(v)) for g, v in points]
+        if points:
+            ax.plot(*zip(*points, strict=True), marker=".", lw=1.2, label=study.name)
+    _write_data(path, ("study", "generation", "best_value"), plotted)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("best J_tot (m = 4) so far")
+    if plotted:
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    ax.set_title("Convergence of each study")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

@@ -19,11 +19,17 @@ from pathlib import Path
 
 from ccdmpc.problem import ProblemError, Reference, get_problem
 from ccdmpc.results.cross_report import write_cross_report
-from ccdmpc.results.paper_figures import figure_data_path, figure_spider, figure_total
+from ccdmpc.results.paper_figures import (
+    figure_convergence,
+    figure_data_path,
+    figure_spider,
+    figure_total,
+)
 from ccdmpc.results.paper_tables import design_table, reduction_table
 from ccdmpc.results.pareto import compromise_table, figure_pareto, front_csv
 from ccdmpc.results.spread import NOT_RUN, design_runs
-from ccdmpc.study.reader import StoreReader, best_designs, read_studies
+from ccdmpc.results.studies_report import read_causes, studies_report
+from ccdmpc.study.reader import DESIGNS, StoreReader, best_designs, read_studies
 from ccdmpc.study.reported import RERUN_TOLERANCES as TOLERANCES
 from ccdmpc.study.reported import compromise_picks
 
@@ -39,10 +45,12 @@ def problem_reference(problem: str | None) -> Reference | None:
 
 
 def write_tables(store_path, out, names: dict | None = None,
-                 reference: Reference | None = None) -> list[Path]:
+                 reference: Reference | None = None, causes: Path | None = None) -> list[Path]:
     """Write ``out/tables/table{3,4,5}.md``, ``pareto_compromise.md``, the fronts' CSVs,
-    ``out/figures/*.png`` and, with a robust study (role ``robust`` of ``names``) in the
-    store, ``out/robust.md`` (:mod:`ccdmpc.results.cross_report`); returns the paths.
+    ``out/figures/*.png`` (the convergence figure too), ``out/studies.md``
+    (:mod:`ccdmpc.results.studies_report`, with the causes file ``causes``) and, with a
+    robust study (role ``robust`` of ``names``) in the store, ``out/robust.md``
+    (:mod:`ccdmpc.results.cross_report`); returns the paths.
 
     ``reference``: the published figures to print beside ours (default: those of the
     stored studies' problem). The reruns of the reported designs are read from the store's
@@ -90,10 +98,15 @@ def write_tables(store_path, out, names: dict | None = None,
     weights = studies["plant_only"].weights
     for figure in (figure_total(designs, reference, figures / "fig7b_total_objective.png"),
                    figure_spider(designs, weights, reference,
-                                 figures / "fig7a_weighted_objectives.png")):
+                                 figures / "fig7a_weighted_objectives.png"),
+                   figure_convergence(studies, figures / "convergence.png")):
         written += [figure, figure_data_path(figure)]
     for role in (r for r in ("pareto", "pareto_2obj") if studies[r].exists):
         fig = figure_pareto(studies[role], designs, figures / f"{role}_front.png")
         csv_path = front_csv(studies[role], tables / f"{role}_front.csv")
         written += [p for p in (fig, csv_path) if p is not None]
+    page = out / "studies.md"
+    page.write_text(studies_report(studies, {role: runs[role] for role in DESIGNS},
+                                   reference, read_causes(causes), store_path))
+    written.append(page)
     return written + (write_cross_report(store_path, out, names) or [])

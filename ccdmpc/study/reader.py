@@ -66,6 +66,7 @@ class StoredStudy:
         self.name = name
         self.record = reader.study(name)
         self.members = reader.members(name) if self.record else []
+        self.generations = reader.generations(name) if self.record else []
         self.objectives = self.record["objectives"] if self.record else []
         table = {}
         if self.record:
