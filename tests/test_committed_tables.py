@@ -110,3 +110,24 @@ def test_the_validation_page_regenerates_from_the_committed_runs(tmp_path):
                                    runs=runs)
     assert page.read_bytes() == committed("results/validation.md"), (
         "results/validation.md differs from what its committed runs make: run make run")
+
+
+#: (store, study, report) of every committed one-study report, as the Makefile writes them.
+STUDY_REPORTS = {"bev": ("results/bev_studies.sqlite", "bev_simultaneous",
+                         "results/bev/study.md")}
+
+
+@pytest.mark.parametrize("name", sorted(STUDY_REPORTS))
+def test_study_reports_regenerate_exactly_from_the_committed_store(name, tmp_path, monkeypatch):
+    from ccdmpc.results.study_report import write_study_report
+
+    store, study, report = STUDY_REPORTS[name]
+    blob = committed(store)
+    if blob is None:
+        pytest.skip(f"{store} is not committed")
+    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / store).write_bytes(blob)
+    monkeypatch.chdir(tmp_path)
+    written = write_study_report(store, study, report)
+    assert written.read_bytes() == committed(report), (
+        f"{report} differs from what {store} makes: run its tables target and commit")
