@@ -54,6 +54,7 @@ INVOCATION_TABLE_FILES = frozenset({
     "tests/study/test_worker_loss.py",
     "tests/test_objective_modules.py",
     # the stores' text exports: the rows of that table, as data
+    "results/bev_studies.jsonl",
     "results/studies.jsonl",
 })
 
