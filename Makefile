@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run validation test test-all bench tables short-studies studies export reruns prune \
 	cross-evaluation robustness lint docs clean clean-numba bev-validation \
-	bev-study bev-tables
+	bev-study bev-tables study-results
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -85,6 +85,13 @@ reruns: $(STAMP)
 cross-evaluation: $(STAMP)
 	$(PY) -m ccdmpc.cli cross-evaluate --store $(STORE); status=$$?; \
 	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
+
+# After make studies: the reported designs' reruns (make reruns), the tables with the four
+# best designs re-simulated (Figs. 5-6, results/trajectories/), and the pareto front
+# explored with its compromise pick re-simulated (results/explore/pareto/).
+study-results: reruns
+	$(PY) -m ccdmpc.cli tables --so-far plant_only --trajectories
+	$(PY) -m ccdmpc.cli explore pareto --out results/explore/pareto --resimulate compromise
 
 # Take the rows of other evaluation versions than this code's out of the store (VACUUM),
 # then export (the export gets a delete line for each row gone).

@@ -115,8 +115,9 @@ def cmd_explore(args) -> int:
     if args.resimulate is not None:
         from ccdmpc.study.resimulate import prepare
 
+        index = choice["index"] if args.resimulate == "compromise" else args.resimulate
         plan = prepare(front.study, front.record["manifest_path"], front.rows,
-                       front.objectives, args.resimulate)
+                       front.objectives, index)
     out = ensure_writable(args.out or Path("results") / "explore" / args.study)
     print(explore.summary(front, choice))
     for path in explore.write_explore(front, choice, out):

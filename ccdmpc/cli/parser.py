@@ -132,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
                                             "(default 4, as in the paper)")
     p.add_argument("--out", help="output folder (default results/explore/STUDY)")
     p.add_argument("--resimulate", metavar="INDEX",
-                   help="also re-simulate row INDEX of front.csv: OUT/resimulated_INDEX/")
+                   help="also re-simulate row INDEX of front.csv (or 'compromise': the "
+                        "compromise pick's row): OUT/resimulated_INDEX/")
     p.set_defaults(func=commands.cmd_explore)
 
     p = sub.add_parser("status", help="how far a study is (also while it runs elsewhere)")

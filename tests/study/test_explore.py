@@ -181,6 +181,16 @@ def test_resimulate_a_front_row_writes_its_trajectory_figure(toy_store, tmp_path
         assert_valid_png(path)
 
 
+def test_resimulate_compromise_runs_the_compromise_pick(toy_store, tmp_path):
+    assert explore(toy_store, "front2", tmp_path, "--resimulate", "compromise") == 0
+    index = json.loads((tmp_path / "compromise.json").read_text())["index"]
+    folders = sorted(p.name for p in tmp_path.glob("resimulated_*"))
+    assert folders == [f"resimulated_{index}"]
+    row = read_front(tmp_path)[index]
+    metrics = json.loads((tmp_path / folders[0] / "metrics.json").read_text())
+    assert (metrics["J_st"], metrics["J_size"]) == (float(row["J_st"]), float(row["J_size"]))
+
+
 @pytest.mark.parametrize("study, args, message", [
     ("nope", [], "no study 'nope'"),
     ("single", [], "is not multi-objective"),
