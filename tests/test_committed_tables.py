@@ -45,6 +45,18 @@ def committed(relative: str) -> bytes | None:
     return path.read_bytes() if path.exists() else None
 
 
+def copy_committed(relative: str, folder: Path, required: bool = False) -> None:
+    """Write the committed ``relative`` under ``folder`` (skip the test if ``required`` and
+    it is not committed; else nothing to copy)."""
+    blob = committed(relative)
+    if blob is None:
+        if required:
+            pytest.skip(f"{relative} is not committed")
+        return
+    (folder / relative).parent.mkdir(parents=True, exist_ok=True)
+    (folder / relative).write_bytes(blob)
+
+
 def _compared(out: Path) -> list[Path]:
     """The tables, front CSVs and figure data a tables run writes under ``out``."""
     return sorted([*(out / "tables").glob("*.md"), *(out / "tables").glob("*.csv"),
@@ -54,15 +66,9 @@ def _compared(out: Path) -> list[Path]:
 @pytest.mark.parametrize("target", sorted(TARGETS))
 def test_tables_regenerate_exactly_from_the_committed_store(target, tmp_path, monkeypatch):
     store, out, names, so_far = TARGETS[target]
-    blob = committed(store)
-    if blob is None:
-        pytest.skip(f"{store} is not committed")
-    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
-    (tmp_path / store).write_bytes(blob)
+    copy_committed(store, tmp_path, required=True)
     causes = Path(out) / "causes.toml"  # what make tables cites, if committed
-    if committed(causes.as_posix()) is not None:
-        (tmp_path / causes).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / causes).write_bytes(committed(causes.as_posix()))
+    copy_committed(causes.as_posix(), tmp_path)
     monkeypatch.chdir(tmp_path)  # the tables name the store by the path they are given
     write_tables(store, Path(out), names=names or None, causes=causes)
     for study in so_far:
@@ -80,11 +86,7 @@ def test_tables_regenerate_exactly_from_the_committed_store(target, tmp_path, mo
 def test_a_changed_table_is_caught(tmp_path, monkeypatch):
     """The comparison is not vacuous: one changed byte in a regenerated table differs."""
     store, out, names, _ = TARGETS["short"]
-    blob = committed(store)
-    if blob is None:
-        pytest.skip(f"{store} is not committed")
-    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
-    (tmp_path / store).write_bytes(blob)
+    copy_committed(store, tmp_path, required=True)
     monkeypatch.chdir(tmp_path)
     write_tables(store, Path(out), names=names)
     table = Path(out) / "tables" / "table3.md"
@@ -122,11 +124,7 @@ def test_study_reports_regenerate_exactly_from_the_committed_store(name, tmp_pat
     from ccdmpc.results.study_report import write_study_report
 
     store, study, report = STUDY_REPORTS[name]
-    blob = committed(store)
-    if blob is None:
-        pytest.skip(f"{store} is not committed")
-    (tmp_path / store).parent.mkdir(parents=True, exist_ok=True)
-    (tmp_path / store).write_bytes(blob)
+    copy_committed(store, tmp_path, required=True)
     monkeypatch.chdir(tmp_path)
     written = write_study_report(store, study, report)
     assert written.read_bytes() == committed(report), (
