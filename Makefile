@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run validation test test-all bench tables short-studies studies export reruns prune \
 	cross-evaluation robustness lint docs clean clean-numba bev-validation \
-	bev-study bev-tables study-results
+	bev-study bev-tables study-results robust-study
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -84,6 +84,13 @@ reruns: $(STAMP)
 # holds under the same key copied), then the export; the report: make tables.
 cross-evaluation: $(STAMP)
 	$(PY) -m ccdmpc.cli cross-evaluate --store $(STORE); status=$$?; \
+	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
+
+# The robust study (experiments/robust.toml: the simultaneous study with every design scored
+# over UDDS, HWFET and US06; GA 90 x 20, about twice a UDDS evaluation each), resumable,
+# into the full-cycle store, then the export; its report: make cross-evaluation, make tables.
+robust-study: $(STAMP)
+	$(PY) -m ccdmpc.cli optimize experiments/robust.toml --resume; status=$$?; \
 	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
 
 # After make studies: the reported designs' reruns (make reruns), the tables with the four
