@@ -42,7 +42,6 @@ def write_study_report(store_path, study: str, out) -> Path:
                              f"(it holds: {', '.join(reader.study_names()) or 'none'})")
         designs = {"initial": stored.best(generation=1), "best": stored.best()}
         runs = design_runs(designs, reader.reruns(r["key"] for r in designs.values() if r))
-        generations = reader.generations(study)
     metric = minimized_objective(stored.objectives)
     lines = [f"# Study `{study}` (problem `{stored.record['problem']}`)", "",
              *_setup_lines(store_path, stored), "",
@@ -60,7 +59,7 @@ def write_study_report(store_path, study: str, out) -> Path:
              "## Convergence", "",
              f"| generation | evaluations so far | best `{metric}` |", "|---|---|---|",
              *(f"| {g['generation']} | {g['n_evaluations']} | {number_cell(g['best_value'], 4)} |"
-               for g in generations)]
+               for g in stored.generations)]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
