@@ -28,6 +28,7 @@ from ccdmpc.problem import Reference
 from ccdmpc.results.cells import number_cell, reduction
 from ccdmpc.results.paper_tables import ORDER, order_lines
 from ccdmpc.results.spread import reduction_span, spread_cell
+from ccdmpc.results.total_shares import study_weights, term_shares
 from ccdmpc.study.reader import DESIGNS, TITLES
 
 #: The figures compared with the paper's (question 4), with their labels.
@@ -91,6 +92,7 @@ def studies_report(studies: dict, runs: dict, reference: Reference | None,
               *_gain_lines(runs), "",
               "## The controller variables the GA chooses", "",
               *_controller_lines(studies, runs, reference), "",
+              *_share_lines(studies, runs), "",
               "## Differences from the paper larger than 10 %", "",
               *_difference_lines(runs, reference, causes)]
     return "\n".join(lines) + "\n"
@@ -167,6 +169,32 @@ def _controller_lines(studies: dict, runs: dict, reference: Reference) -> list[s
             medians = [_median([r["metrics"].get(key) for r in chosen]) for key, _ in GAINS]
             lines.append(f"| {name} | {number_cell(value)} | {len(chosen)} | {share:.0%} | "
                          + " | ".join(number_cell(m) for m in medians) + " |")
+    return lines
+
+
+def _share_lines(studies: dict, runs: dict) -> list[str]:
+    """Each design's J_tot (m = 4) split into its terms, with its study's weights."""
+    rows = []
+    for role in DESIGNS:
+        r, study = runs.get(role), studies.get("plant_only" if role == "initial" else role)
+        if r is None or study is None or not study.exists:
+            continue
+        weights = study_weights(study.record)
+        shares = None if weights is None else term_shares(r.row["metrics"], weights)
+        if shares is not None:
+            rows.append((role, shares))
+    if not rows:
+        return ["No design in the store yet whose objectives can be split."]
+    names = list(rows[0][1])
+    lines = ["What the minimized J_tot (m = 4) is made of at each design: each term "
+             "w_i J_i^4 as a share of their sum, with the study's weights. With m = 4 the "
+             "largest objective outweighs the others, so this is the objective the GA was in "
+             "effect minimizing there.", "",
+             "| design | " + " | ".join(f"share of {n}" for n in names) + " |",
+             "|---|" + "---|" * len(names)]
+    for role, shares in rows:
+        lines.append(f"| {TITLES[role]} | "
+                     + " | ".join(f"{shares.get(n, 0.0):.1%}" for n in names) + " |")
     return lines
 
 

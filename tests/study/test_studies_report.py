@@ -97,3 +97,28 @@ def test_the_cli_reports_a_bad_causes_file_in_one_line(rerun_store, tmp_path, ca
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "unknown figures ['nope']" in err
     assert read_causes(tmp_path / "missing.toml") == []
+
+
+def test_the_minimized_total_is_split_into_its_weighted_terms(rerun_store, tmp_path):  # noqa: F811
+    text = section(page(rerun_store, tmp_path), "The controller variables")
+    text = text.split("What the minimized J_tot (m = 4) is made of")[1]
+    # every study's manifest text is empty: the default weights, 0.5 each. s: J_st 1,
+    # J_sc 0, J_en 1, J_size 2 -> 0.5 * (1, 0, 1, 16) = (0.5, 0, 0.5, 8) of 9
+    assert row(text, "Simultaneous CCD-MPC")[-4:] == ["5.6%", "0.0%", "5.6%", "88.9%"]
+    # p: J_st 3 -> (40.5, 0, 0.5, 8) of 49
+    assert row(text, "Optimized plant")[-4:] == ["82.7%", "0.0%", "1.0%", "16.3%"]
+
+
+def test_term_shares_use_the_study_weights():
+    from ccdmpc.results.total_shares import study_weights, term_shares
+    record = {"problem": "toys.thermal_loop", "manifest_path": "m.toml",
+              "manifest_text": "[objectives]\nw_st = 3.0\nw_en = 1.0\n"}
+    weights = study_weights(record)
+    assert weights == {"J_st": 3.0, "J_sc": 0.5, "J_en": 1.0, "J_size": 0.5}
+    # 3 * 2^4 = 48, 0.5 * 0, 1 * 1, 0.5 * 1 -> of 49.5
+    shares = term_shares({"J_st": 2.0, "J_sc": 0.0, "J_en": 1.0, "J_size": 1.0}, weights)
+    assert shares == pytest.approx({"J_st": 48 / 49.5, "J_sc": 0.0, "J_en": 1 / 49.5,
+                                    "J_size": 0.5 / 49.5})
+    assert term_shares({"J_st": float("nan"), "J_sc": 0, "J_en": 1, "J_size": 1},
+                       weights) is None
+    assert study_weights({**record, "manifest_text": "[objectives]\nw_xx = 1\n"}) is None
