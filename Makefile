@@ -73,7 +73,8 @@ export: $(STAMP)
 
 # Every design the tables report (initial, optimized plant, sequential, simultaneous, the
 # fronts' compromise picks) rerun with the plant at rtol = atol 2e-6, 3e-6, 5e-6 and 7e-6,
-# into the store (resumable; 24 full-UDDS closed loops at most), then the export.
+# and the four best designs re-simulated once for Figs. 5-6, into the store (resumable; 28
+# full-UDDS closed loops at most), then the export.
 reruns: $(STAMP)
 	$(PY) -m ccdmpc.cli reruns --store $(STORE); status=$$?; \
 	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
@@ -93,8 +94,9 @@ robust-study: $(STAMP)
 	$(PY) -m ccdmpc.cli optimize experiments/robust.toml --resume; status=$$?; \
 	$(PY) -m ccdmpc.cli export-store $(STORE) $(EXPORT) || exit 1; exit $$status
 
-# After make studies: the reported designs' reruns (make reruns), the tables with the four
-# best designs re-simulated (Figs. 5-6, results/trajectories/), and the pareto front
+# After make studies: the reported designs' reruns and the Figs. 5-6 re-simulations into
+# the store (make reruns), the tables (Figs. 5-6 drawn from the store) with every state of
+# the four best designs re-simulated into results/trajectories/, and the pareto front
 # explored with its compromise pick re-simulated (results/explore/pareto/).
 study-results: reruns
 	$(PY) -m ccdmpc.cli tables --so-far plant_only --trajectories

@@ -182,6 +182,14 @@ def cmd_reruns(args) -> int:
     print("\n".join(describe(plan)))
     if not args.dry_run:
         print(f"ran {run_reruns(plan, workers=args.workers)} reruns")
+    if args.no_figures:
+        return 0
+    from ccdmpc.study import figure_runs
+
+    figures = figure_runs.plan_figure_runs(args.store, _study_names(args))
+    print("\n".join(figure_runs.describe_figure_runs(figures)))
+    if not args.dry_run:
+        print(f"ran {figure_runs.run_figure_runs(figures)} figure re-simulations")
     return 0
 
 

@@ -71,8 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "OUT/studies.md cites (TOML, [[cause]] figures/designs/text; "
                         "default OUT/causes.toml, none if missing)")
     p.add_argument("--trajectories", action="store_true",
-                   help="also re-simulate the best designs: OUT/trajectories/*/ CSVs and "
-                        "Figs. 5-6 (one closed loop per design)")
+                   help="also re-simulate the best designs into OUT/trajectories/*/ CSVs "
+                        "(every state; one closed loop per design)")
     _role_options(p, ("robust",))
     p.set_defaults(func=commands.cmd_tables)
 
@@ -84,8 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=commands.cmd_report)
 
     p = sub.add_parser("reruns", help="rerun every design the tables report with the plant "
-                       "at other tolerances, into the store (resumable)")
+                       "at other tolerances, and re-simulate the four best designs for "
+                       "Figs. 5-6, into the store (resumable)")
     _run_options(p)
+    p.add_argument("--no-figures", action="store_true",
+                   help="only the tolerance reruns, not the Figs. 5-6 re-simulations")
     _role_options(p)
     p.set_defaults(func=commands.cmd_reruns)
 

@@ -6,11 +6,12 @@ tables report ``J_tot`` with ``m = 1`` like the paper. The published figures of 
 (its :class:`ccdmpc.problem.Reference`, if it has one) are printed beside ours; without one
 those columns are "-". A study that is not in the store leaves its columns as "-". Pareto
 plots show the non-dominated successful evaluations of the NSGA-II studies with the GA
-designs marked. The store is only read (:mod:`ccdmpc.study.reader`); re-simulation is
-:mod:`ccdmpc.study.trajectories`. The pieces: :mod:`ccdmpc.results.paper_tables` (Tables
-3-5), :mod:`ccdmpc.results.paper_figures` (Fig. 7), :mod:`ccdmpc.results.pareto` (fronts
-and their compromise picks), :mod:`ccdmpc.results.spread` (each figure's [min, max] over
-the plant-tolerance reruns that ``ccdmpc reruns`` stored; the tables only read them).
+designs marked. The store is only read (:mod:`ccdmpc.study.reader`); Figs. 5-6 are drawn
+from the re-simulations ``ccdmpc reruns`` stored (:mod:`ccdmpc.results.run_figures`). The
+pieces: :mod:`ccdmpc.results.paper_tables` (Tables 3-5), :mod:`ccdmpc.results.paper_figures`
+(Fig. 7), :mod:`ccdmpc.results.pareto` (fronts and their compromise picks),
+:mod:`ccdmpc.results.spread` (each figure's [min, max] over the plant-tolerance reruns
+that ``ccdmpc reruns`` stored; the tables only read them).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from ccdmpc.results.paper_figures import (
 )
 from ccdmpc.results.paper_tables import design_table, reduction_table
 from ccdmpc.results.pareto import compromise_table, figure_pareto, front_csv
+from ccdmpc.results.run_figures import write_run_figures
 from ccdmpc.results.spread import NOT_RUN, design_runs
 from ccdmpc.results.studies_report import read_causes, studies_report
 from ccdmpc.study.reader import DESIGNS, StoreReader, best_designs, read_studies
@@ -47,7 +49,8 @@ def problem_reference(problem: str | None) -> Reference | None:
 def write_tables(store_path, out, names: dict | None = None,
                  reference: Reference | None = None, causes: Path | None = None) -> list[Path]:
     """Write ``out/tables/table{3,4,5}.md``, ``pareto_compromise.md``, the fronts' CSVs,
-    ``out/figures/*.png`` (the convergence figure too), ``out/studies.md``
+    ``out/figures/*.png`` (the convergence figure and, where the store holds their
+    re-simulations, Figs. 5-6, each with its data as CSV), ``out/studies.md``
     (:mod:`ccdmpc.results.studies_report`, with the causes file ``causes``) and, with a
     robust study (role ``robust`` of ``names``) in the store, ``out/robust.md``
     (:mod:`ccdmpc.results.cross_report`); returns the paths.
@@ -101,6 +104,7 @@ def write_tables(store_path, out, names: dict | None = None,
                                  figures / "fig7a_weighted_objectives.png"),
                    figure_convergence(studies, figures / "convergence.png")):
         written += [figure, figure_data_path(figure)]
+    written += write_run_figures(store_path, studies, figures)
     for role in (r for r in ("pareto", "pareto_2obj") if studies[r].exists):
         fig = figure_pareto(studies[role], designs, figures / f"{role}_front.png")
         csv_path = front_csv(studies[role], tables / f"{role}_front.csv")

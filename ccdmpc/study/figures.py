@@ -34,6 +34,61 @@ OVERLAID = PanelStyle(2.0, 1.1, 0.8, 0.7, 7, band=False, readable_labels=False,
                       speed_label_size=8)
 
 
+@dataclass(frozen=True)
+class Panel:
+    """One panel of a run figure: a state's label, its name in the figure, its bounds (None:
+    unbounded) and its values at the run's times."""
+
+    label: str
+    name: str
+    bounds: tuple[float, float] | None
+    values: np.ndarray
+
+
+@dataclass(frozen=True)
+class RunSeries:
+    """What a run figure plots of one run: its times (s), the reference and the tracked
+    speed (mph), and a :class:`Panel` per chosen state. Stored as JSON
+    (:meth:`to_json`), a figure is drawn again without the run."""
+
+    times_s: np.ndarray
+    reference_mph: np.ndarray
+    speed_mph: np.ndarray
+    panels: tuple[Panel, ...]
+
+    def to_json(self) -> dict:
+        """A JSON-ready form (floats as Python floats, exactly as stored)."""
+        return {"times_s": self.times_s.tolist(), "reference_mph": self.reference_mph.tolist(),
+                "speed_mph": self.speed_mph.tolist(),
+                "panels": [{"label": p.label, "name": p.name,
+                            "bounds": None if p.bounds is None else list(p.bounds),
+                            "values": p.values.tolist()} for p in self.panels]}
+
+    @classmethod
+    def from_json(cls, data: dict) -> RunSeries:
+        """The series :meth:`to_json` wrote."""
+        return cls(np.asarray(data["times_s"], float), np.asarray(data["reference_mph"], float),
+                   np.asarray(data["speed_mph"], float),
+                   tuple(Panel(p["label"], p["name"],
+                               None if p["bounds"] is None else tuple(p["bounds"]),
+                               np.asarray(p["values"], float)) for p in data["panels"]))
+
+
+def run_series(result: ClosedLoopResult, spec: ControlSpec, states=None) -> RunSeries:
+    """The series of ``result`` a run figure plots: the tracked speed and the chosen
+    bounded states (None: every bound of ``spec``, at most five)."""
+    bounds = {b.state: b for b in spec.bounds}
+    chosen = list(states) if states is not None else list(bounds)[:5]
+    scale = spec.tracked.reference_per_cycle_unit
+    panels = []
+    for label in chosen:
+        b = bounds.get(label)
+        panels.append(Panel(label, b.name if b is not None and b.name else label,
+                            None if b is None else (b.lower, b.upper), result.state(label)))
+    return RunSeries(result.times_s, result.reference / scale * MPS_TO_MPH,
+                     result.state(spec.tracked.state) / scale * MPS_TO_MPH, tuple(panels))
+
+
 def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path: str | Path,
               title: str = "", style: PanelStyle = OVERLAID) -> Path:
     """The tracked speed (mph, with the reference of the first run) and the chosen states of
@@ -44,36 +99,35 @@ def plot_runs(runs: dict[str, ClosedLoopResult], spec: ControlSpec, states, path
     states : sequence of str, optional
         Bounded-state labels to show (None: every bound of ``spec``, at most five).
     """
-    bounds = {b.state: b for b in spec.bounds}
-    chosen = list(states) if states is not None else list(bounds)[:5]
-    panels = [spec.tracked.state, *chosen]
-    # a Figure of its own (no pyplot: nothing global, and its import is not needed)
-    fig = Figure(figsize=(8, style.panel_height_in * len(panels)))
-    axes = fig.subplots(len(panels), 1, sharex=True)
-    axes = np.atleast_1d(axes)
-    scale = spec.tracked.reference_per_cycle_unit
+    return plot_series({name: run_series(r, spec, states) for name, r in runs.items()}, path,
+                       title, style)
+
+
+def plot_series(runs: dict[str, RunSeries], path: str | Path, title: str = "",
+                style: PanelStyle = OVERLAID) -> Path:
+    """:func:`plot_runs` of runs' stored series (name -> :class:`RunSeries`, all with the
+    first one's panels)."""
     first = next(iter(runs.values()))
-    for ax, label in zip(axes, panels, strict=True):
-        tracked = label == spec.tracked.state
-        if tracked:
-            ax.plot(first.times_s, first.reference / scale * MPS_TO_MPH, "k--",
-                    lw=style.reference_width, label="reference")
-        for name, result in runs.items():
-            y = result.state(label)
-            ax.plot(result.times_s, y / scale * MPS_TO_MPH if tracked else y,
-                    lw=style.line_width, label=name)
-        b = None if tracked else bounds.get(label)
-        if b is not None:
+    # a Figure of its own (no pyplot: nothing global, and its import is not needed)
+    fig = Figure(figsize=(8, style.panel_height_in * (1 + len(first.panels))))
+    axes = np.atleast_1d(fig.subplots(1 + len(first.panels), 1, sharex=True))
+    ax = axes[0]
+    ax.plot(first.times_s, first.reference_mph, "k--", lw=style.reference_width,
+            label="reference")
+    for name, series in runs.items():
+        ax.plot(series.times_s, series.speed_mph, lw=style.line_width, label=name)
+    ax.set_ylabel("speed [mph]", fontsize=style.speed_label_size)
+    ax.grid(alpha=0.3)
+    for k, (ax, panel) in enumerate(zip(axes[1:], first.panels, strict=True)):
+        for name, series in runs.items():
+            ax.plot(series.times_s, series.panels[k].values, lw=style.line_width, label=name)
+        if panel.bounds is not None:
             if style.band:
-                ax.axhspan(b.lower, b.upper, color="tab:green", alpha=0.08)
-            ax.axhline(b.lower, color="tab:red", lw=style.bound_width, ls=":")
-            ax.axhline(b.upper, color="tab:red", lw=style.bound_width, ls=":")
-        text = b.name if b is not None and b.name else label
-        if tracked:
-            ax.set_ylabel("speed [mph]", fontsize=style.speed_label_size)
-        else:
-            ax.set_ylabel(text.replace("_", " ") if style.readable_labels else text,
-                          fontsize=8)
+                ax.axhspan(*panel.bounds, color="tab:green", alpha=0.08)
+            for bound in panel.bounds:
+                ax.axhline(bound, color="tab:red", lw=style.bound_width, ls=":")
+        ax.set_ylabel(panel.name.replace("_", " ") if style.readable_labels else panel.name,
+                      fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=style.legend_size)
     if title:

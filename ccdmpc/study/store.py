@@ -11,7 +11,8 @@ store) are safe too: WAL lets readers work during a write, writes take the lock 
 content-addressed (same key, same numbers), so a race can only store a row once.
 
 The tables are described in :mod:`ccdmpc.study.store_schema`; the read queries are
-:class:`ccdmpc.study.store_queries.StoreQueries`.
+:class:`ccdmpc.study.store_queries.StoreQueries`; the rows of runs made again of stored
+evaluations are written by :class:`ccdmpc.study.store_runs.StoreRuns`.
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ from pathlib import Path
 from ccdmpc.objectives import metric_names
 from ccdmpc.objectives.objective import NAME
 from ccdmpc.study.store_queries import StoreQueries
+from ccdmpc.study.store_runs import StoreRuns
 from ccdmpc.study.store_schema import (
     BUSY_TIMEOUT_MS,
     CROSS_SCHEMA,
+    FIGURE_RUNS_SCHEMA,
     PROGRESS_FIELDS,
     PROGRESS_SCHEMA,
     RERUNS_SCHEMA,
@@ -60,7 +63,7 @@ def owner_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-class Store(StoreQueries):
+class Store(StoreQueries, StoreRuns):
     """A connection to one store file (see the module docstring)."""
 
     def __init__(self, path: Path, connection: sqlite3.Connection, readonly: bool) -> None:
@@ -84,7 +87,7 @@ class Store(StoreQueries):
             db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
             store._check_schema(create=True)
             db.executescript("BEGIN IMMEDIATE;" + PROGRESS_SCHEMA + RERUNS_SCHEMA + CROSS_SCHEMA
-                            + "COMMIT;")
+                            + FIGURE_RUNS_SCHEMA + "COMMIT;")
             store.add_objective_columns(metric_names())
             db.execute("PRAGMA journal_mode = WAL")
             db.execute("PRAGMA synchronous = FULL")
@@ -278,50 +281,6 @@ class Store(StoreQueries):
             # counted in the same transaction: a kill cannot store it uncounted
             self.db.execute("UPDATE sessions SET n_simulated = n_simulated + 1 WHERE id = ?",
                             (session,))
-            return cur.rowcount == 1
-
-    def add_rerun(self, *, key: str, of_key: str, study: str, rtol: float, atol: float,
-                  problem: str, model_version: str, code_version: str, settings_hash: str,
-                  design: Mapping, payload: Mapping) -> bool:
-        """Commit one rerun of the stored evaluation ``of_key`` (one transaction).
-
-        ``payload`` is what :func:`ccdmpc.study.worker.run_evaluation` returns. Returns
-        False if the rerun ``key`` was already stored.
-        """
-        with self.transaction():
-            cur = self.db.execute(
-                "INSERT INTO reruns (key, of_key, study, rtol, atol, problem, model_version, "
-                "code_version, settings_hash, design, status, reason, metrics, wall_s, "
-                "worker, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
-                "ON CONFLICT(key) DO NOTHING",
-                (key, of_key, study, float(rtol), float(atol), problem, model_version,
-                 code_version, settings_hash, json.dumps(design), payload["status"],
-                 payload["reason"], json.dumps(payload.get("metrics") or {}, sort_keys=True),
-                 float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), now()))
-            return cur.rowcount == 1
-
-    def add_cross_evaluation(self, row: Mapping, payload: Mapping) -> bool:
-        """Commit one run of a cross-evaluation (:mod:`ccdmpc.study.cross_evaluation`).
-
-        ``row`` holds the columns of ``cross_evaluations`` before ``status`` (``key``,
-        ``of_key``, ``study``, ``cycle``, ``rtol``, ``atol``, ``study_tolerance``,
-        ``source``, ``problem``, ``model_version``, ``code_version``, ``settings_hash``,
-        ``design``); ``payload`` is what :func:`ccdmpc.study.worker.run_evaluation`
-        returns. Returns False if the (``of_key``, ``key``) row was already stored.
-        """
-        names = ("key", "of_key", "study", "cycle", "rtol", "atol", "study_tolerance",
-                 "source", "problem", "model_version", "code_version", "settings_hash")
-        values = [row[n] for n in names] + [
-            json.dumps(row["design"]), payload["status"], payload["reason"],
-            json.dumps(payload.get("metrics") or {}, sort_keys=True),
-            float(payload.get("wall_s", 0.0)), str(payload.get("worker", "")), now()]
-        columns = (*names, "design", "status", "reason", "metrics", "wall_s", "worker",
-                   "created_at")
-        with self.transaction():
-            cur = self.db.execute(
-                f"INSERT INTO cross_evaluations ({', '.join(columns)}) VALUES "
-                f"({', '.join('?' * len(columns))}) ON CONFLICT(of_key, key) DO NOTHING",
-                values)
             return cur.rowcount == 1
 
     def add_members(self, study: str, generation: int, keys: list[str]) -> None:

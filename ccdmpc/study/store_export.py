@@ -55,6 +55,7 @@ IDENTITY = {
     "progress": ("study", "session", "generation"),
     "reruns": ("key",),
     "cross_evaluations": ("of_key", "key"),
+    "figure_runs": ("of_key",),
 }
 
 

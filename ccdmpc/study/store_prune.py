@@ -24,7 +24,8 @@ from ccdmpc.study.reader import StoreReader
 from ccdmpc.study.store import Store, StoreError
 
 #: Tables of runs made again of a stored evaluation (``of_key``), by their identity.
-RUN_TABLES = (("reruns", ("key",)), ("cross_evaluations", ("of_key", "key")))
+RUN_TABLES = (("reruns", ("key",)), ("cross_evaluations", ("of_key", "key")),
+              ("figure_runs", ("of_key",)))
 #: Tables of a study's own rows, by the column that names the study.
 STUDY_TABLES = (("progress", "study"), ("generations", "study"), ("study_members", "study"),
                 ("sessions", "study"), ("studies", "name"))

@@ -67,6 +67,20 @@ class StoreQueries:
                                "key", chunk)
         return out
 
+    def figure_runs(self, of_keys: Iterable[str]) -> dict[str, dict]:
+        """Stored figure re-simulations of the evaluations ``of_keys``, by evaluation key
+        (empty for a store made before the table existed)."""
+        if "figure_runs" not in self.tables():
+            return {}
+        keys = list(dict.fromkeys(of_keys))
+        out: dict[str, dict] = {}
+        for start in range(0, len(keys), 500):
+            chunk = keys[start:start + 500]
+            for row in self._dicts(f"SELECT * FROM figure_runs WHERE of_key IN "
+                                   f"({','.join('?' * len(chunk))})", chunk):
+                out[row["of_key"]] = row
+        return out
+
     def cross_evaluations(self, of_keys: Iterable[str] | None = None) -> list[dict]:
         """Stored cross-evaluation runs of the evaluations ``of_keys`` (None: every one),
         by evaluation key, cycle, tolerance and run key (empty for a store made before

@@ -57,6 +57,14 @@ Schema (version :data:`SCHEMA_VERSION`; a store with another version is refused)
     were copied from), versions, settings hash, design JSON, status, reason, every metric
     as JSON, wall time, worker and time. Added to older stores of the same schema version
     when they are opened for writing.
+``figure_runs``
+    The re-simulations Figs. 5-6 draw (``ccdmpc reruns``): one row per reported design
+    (``of_key``, its stored evaluation), run again with its study's own settings. Columns:
+    the study, problem, evaluation version, status, every metric as JSON, the plotted
+    series as JSON (times, reference and speed in mph, each chosen state with its name and
+    bounds: :class:`ccdmpc.study.figures.RunSeries`), wall time and time. ``make tables``
+    draws the figures from them. Added to older stores of the same schema version when they
+    are opened for writing.
 """
 
 from __future__ import annotations
@@ -207,6 +215,19 @@ CREATE TABLE IF NOT EXISTS cross_evaluations (
     PRIMARY KEY (of_key, key)
 );
 CREATE INDEX IF NOT EXISTS cross_evaluations_by_key ON cross_evaluations(key);
+"""
+FIGURE_RUNS_SCHEMA = """
+CREATE TABLE IF NOT EXISTS figure_runs (
+    of_key TEXT PRIMARY KEY REFERENCES evaluations(key),
+    study TEXT NOT NULL,
+    problem TEXT NOT NULL,
+    code_version TEXT NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+    metrics TEXT NOT NULL,
+    series TEXT NOT NULL,
+    wall_s REAL NOT NULL,
+    created_at TEXT NOT NULL
+);
 """
 #: Columns of a progress record (``Store.record_generation(progress=...)``).
 PROGRESS_FIELDS = ("n_generations", "n_evaluations", "n_planned", "n_simulated",

@@ -2,7 +2,9 @@
 
 The results layer reads stores and never simulates; this is the study-side half of
 ``ccdmpc tables``: the four designs of :func:`ccdmpc.study.reader.best_designs` are run again
-with the settings of their study, and their trajectories and Figs. 5-6 written.
+with the settings of their study, and every state's trajectory written as CSV. Figs. 5-6
+are drawn by ``ccdmpc tables`` from the re-simulations ``ccdmpc reruns`` stores
+(:mod:`ccdmpc.study.figure_runs`).
 """
 
 from __future__ import annotations
@@ -11,24 +13,22 @@ import dataclasses
 from pathlib import Path
 
 from ccdmpc.objectives import MINIMIZED_TOTAL
-from ccdmpc.study.evaluate import composed_problem, evaluate_design
-from ccdmpc.study.figures import plot_runs
-from ccdmpc.study.reader import TITLES, best_designs, read_studies
+from ccdmpc.study.evaluate import evaluate_design
+from ccdmpc.study.reader import best_designs, read_studies
 from ccdmpc.study.resimulate import ResimulationError, manifest_as_run
 
 
 def write_trajectories(store_path, out, names: dict | None = None, log=print) -> list[Path]:
-    """Re-simulate the four designs with their study's settings; CSVs and Figs. 5-6.
+    """Re-simulate the four designs with their study's settings; their CSVs.
 
-    Writes ``out/trajectories/<design>/{metrics.json,trajectories.csv,inputs.csv}`` and
-    ``out/figures/fig5_initial_vs_plant.png``, ``fig6_plant_vs_simultaneous.png``. A design
+    Writes ``out/trajectories/<design>/{metrics.json,trajectories.csv,inputs.csv}``. A design
     whose study manifest is gone, has other settings now or runs several cycles is skipped
     with a message.
     """
     out = Path(out)
     studies = read_studies(store_path, names)
     designs = best_designs(studies)
-    runs, written, spec, states = {}, [], None, ()
+    written = []
     for role, row in designs.items():
         if row is None:
             continue
@@ -53,17 +53,4 @@ def write_trajectories(store_path, out, names: dict | None = None, log=print) ->
             log(f"note: {role} re-simulated {MINIMIZED_TOTAL} = {again} differs from the stored "
                 f"{stored} (evaluation version {record['code_version']} -> now)")
         written.append(result.save(out / "trajectories" / role) / "trajectories.csv")
-        runs[role] = result
-        composed = composed_problem(manifest.problem)
-        spec = composed.spec
-        states = tuple(composed.problem.figure_states or [b.state for b in spec.bounds][:3])
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    for pair, name, title in ((("initial", "plant_only"), "fig5_initial_vs_plant.png",
-                               "Best initial design and optimized plant (Fig. 5)"),
-                              (("plant_only", "simultaneous"), "fig6_plant_vs_simultaneous.png",
-                               "Optimized plant and simultaneous CCD (Fig. 6)")):
-        chosen = {TITLES[r]: runs[r] for r in pair if r in runs and runs[r].times_s.size > 1}
-        if len(chosen) == 2 and spec is not None:
-            written.append(plot_runs(chosen, spec, states, figures / name, title))
     return written

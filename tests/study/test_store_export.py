@@ -20,7 +20,7 @@ from ccdmpc.study.optimize import run_study
 from ccdmpc.study.store import StoreError
 
 TABLES = ("meta", "studies", "sessions", "evaluations", "study_members", "generations",
-          "progress", "reruns", "cross_evaluations")
+          "progress", "reruns", "cross_evaluations", "figure_runs")
 
 
 def rows(store: Path) -> dict:
@@ -71,9 +71,17 @@ def interrupted_study(path, store, after: int, monkeypatch):
 def test_round_trip_gives_the_same_rows_and_keys(manifest, tmp_path, capsys):
     store, export = tmp_path / "s.sqlite", tmp_path / "s.jsonl"
     assert main(["optimize", str(manifest()), "--store", str(store), "--quiet"]) == 0
+    from ccdmpc.study.store import Store
+    writer = Store.open(store)  # a figure re-simulation, as ccdmpc reruns stores it
+    key = writer.db.execute("SELECT key FROM evaluations LIMIT 1").fetchone()[0]
+    assert writer.add_figure_run(of_key=key, study="toy", problem="toys.thermal_loop",
+                                 code_version="c", status="ok", metrics={"J_st": 0.5},
+                                 series={"times_s": [0.0, 1.0]}, wall_s=1.0)
+    writer.close()
     assert main(["export-store", str(store), str(export)]) == 0
     assert "appended" in capsys.readouterr().out
     written = lines(export)
+    assert [r["row"]["of_key"] for r in written if r.get("table") == "figure_runs"] == [key]
     assert written[0]["format"] == "ccdmpc-store-export"
     original = rows(store)
     evaluations = [r for r in written if r.get("table") == "evaluations"]

@@ -57,6 +57,11 @@ def cross(store, key, of_key, version):
         {"status": "ok", "reason": "", "metrics": {}})
 
 
+def figure_run(store, of_key, version):
+    store.add_figure_run(of_key=of_key, study="any", problem="toy", code_version=version,
+                         status="ok", metrics={}, series={"times_s": [0.0]}, wall_s=1.0)
+
+
 @pytest.fixture
 def two_versions(tmp_path):
     path = tmp_path / "s.sqlite"
@@ -75,6 +80,9 @@ def two_versions(tmp_path):
     cross(store, "c-kept", "n2", NEW)       # the same run of another design: stays
     cross(store, "c-stale", "n1", OLD)      # another version: goes
     cross(store, "c-of-old", "o2", NEW)     # its evaluation goes, so does it
+    figure_run(store, "n1", NEW)            # stays
+    figure_run(store, "n2", OLD)            # another version: goes
+    figure_run(store, "o3", NEW)            # its evaluation goes, so does it
     store.close()
     return path
 
@@ -98,6 +106,7 @@ def test_prune_keeps_the_version_and_everything_it_uses(two_versions, capsys):
     assert sorted(table(two_versions, "SELECT key FROM reruns")) == [("r-kept",)]
     assert sorted(table(two_versions, "SELECT key, of_key FROM cross_evaluations")) == [
         ("c-kept", "n1"), ("c-kept", "n2")]
+    assert table(two_versions, "SELECT of_key FROM figure_runs") == [("n1",)]
     for name in ("study_members", "generations", "progress", "sessions"):
         assert {r[0] for r in table(two_versions, f"SELECT study FROM {name}")} == {"new"}
     assert len(table(two_versions, "SELECT * FROM sessions")) == 2
@@ -112,7 +121,7 @@ def test_dry_run_counts_and_writes_nothing(two_versions):
     assert hashlib.sha256(two_versions.read_bytes()).hexdigest() == digest
     assert counted == {"progress": 1, "generations": 1, "study_members": 3, "sessions": 1,
                        "studies": 1, "reruns": 2, "cross_evaluations": 2,
-                       "evaluations": 4}
+                       "figure_runs": 2, "evaluations": 4}
     assert prune_store(two_versions, NEW) == counted
     assert prune_store(two_versions, NEW) == dict.fromkeys(counted, 0)  # nothing left to do
 
@@ -137,8 +146,8 @@ def test_the_export_follows_a_prune_with_delete_lines(two_versions, tmp_path):
     assert summary["evaluations"] == {"put": 0, "delete": 4}
     rebuilt = tmp_path / "rebuilt.sqlite"
     import_store(export, rebuilt)
-    for name in ("studies", "evaluations", "reruns", "cross_evaluations", "study_members",
-                 "sessions"):
+    for name in ("studies", "evaluations", "reruns", "cross_evaluations", "figure_runs",
+                 "study_members", "sessions"):
         assert sorted(table(rebuilt, f"SELECT * FROM {name}")) == sorted(
             table(two_versions, f"SELECT * FROM {name}")), name
 

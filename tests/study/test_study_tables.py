@@ -69,15 +69,40 @@ def test_tables_and_figures_from_the_store(manifest, tmp_path, capsys):
     front = (out / "tables" / "pareto_2obj_front.csv").read_text().splitlines()
     assert front[0].startswith("radiator_size,dt_s,epsilon,tracking_weight,J_st")
     assert len(front) >= 2
-    # re-simulated best designs: trajectories as CSV and Figs. 5-6, same numbers as stored
+    # no figure re-simulation stored yet: no Figs. 5-6
+    assert not (out / "figures" / "fig5_initial_vs_plant.png").exists()
+    # re-simulated best designs: trajectories as CSV, same numbers as stored
     assert main(["tables", "--store", str(store), "--out", str(out), "--trajectories"]) == 0
     printed = capsys.readouterr().out
     assert "note:" not in printed and "skipped" not in printed
+    trajectories = {}
     for design in ("initial", "plant_only", "sequential", "simultaneous"):
         csv = (out / "trajectories" / design / "trajectories.csv").read_text()
         assert csv.startswith("time_s,reference,")
-    for figure in ("fig5_initial_vs_plant.png", "fig6_plant_vs_simultaneous.png"):
-        assert (out / "figures" / figure).is_file()
+        trajectories[design] = csv.splitlines()
+    # ccdmpc reruns stores the Figs. 5-6 re-simulations, once; tables draws them
+    assert main(["reruns", "--store", str(store), "--tolerances", "1e-6", "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "ran 4 figure re-simulations" in printed
+    assert main(["reruns", "--store", str(store), "--tolerances", "1e-6", "--workers", "1"]) == 0
+    assert "ran 0 figure re-simulations" in capsys.readouterr().out
+    assert main(["tables", "--store", str(store), "--out", str(out)]) == 0
+    for figure, pair in (("fig5_initial_vs_plant", ("initial", "plant_only")),
+                         ("fig6_plant_vs_simultaneous", ("plant_only", "simultaneous"))):
+        assert (out / "figures" / f"{figure}.png").is_file()
+        rows = (out / "figures" / f"{figure}.csv").read_text().splitlines()
+        header = rows[0].split(",")
+        assert header[:4] == ["design", "time_s", "reference_mph", "speed_mph"]
+        # the stored series are the re-simulated run's (each shown state at the last time,
+        # against the full trajectory --trajectories wrote to about 9 digits)
+        full = trajectories[pair[1]]
+        names = full[0].split(",")
+        last = rows[-1].split(",")
+        match = next(line.split(",") for line in full[1:]
+                     if float(line.split(",")[0]) == float(last[1]))
+        for label in header[4:]:
+            assert float(last[header.index(label)]) == pytest.approx(
+                float(match[names.index(label)]), rel=1e-7, abs=1e-9)
 
 
 def test_tables_without_studies_leave_columns_empty(manifest, tmp_path, capsys):
