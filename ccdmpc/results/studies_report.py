@@ -27,6 +27,11 @@ from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.problem import Reference
 from ccdmpc.results.cells import number_cell, reduction
 from ccdmpc.results.paper_tables import ORDER, order_lines
+from ccdmpc.results.reduction_differences import (
+    DIFFERENCE_LIMIT,
+    cause_numbers,
+    reduction_difference_lines,
+)
 from ccdmpc.results.spread import reduction_span, spread_cell
 from ccdmpc.results.total_shares import study_weights, term_shares
 from ccdmpc.study.reader import DESIGNS, TITLES
@@ -36,8 +41,8 @@ COMPARED = (("J_st", "J_st"), ("J_sc", "J_sc"), ("J_en", "J_en"), ("J_size", "J_
             ("J_tot_m1", "J_tot (m = 1)"), ("mean_abs_speed_error_mph", "mean error (mph)"))
 #: Where the paper's design entry keeps each compared figure.
 PAPER_KEY = {"mean_abs_speed_error_mph": "mph"}
-#: A difference from the paper is listed above this relative size.
-DIFFERENCE_LIMIT = 0.10
+#: The compared figures whose reductions Table 5 prints.
+REDUCTIONS = tuple(pair for pair in COMPARED if pair[0] != "mean_abs_speed_error_mph")
 #: The figures of question 2 and of the controller-variable table.
 GAINS = (("J_tot_m1", "J_tot (m = 1)"), (MINIMIZED_TOTAL, "J_tot (m = 4)"), ("J_st", "J_st"),
          ("J_en", "J_en"), ("J_size", "J_size"))
@@ -223,19 +228,19 @@ def _difference_lines(runs: dict, reference: Reference, causes: list[dict]) -> l
                 0.0 if value == 0 else float("inf"))
             if abs(change) > DIFFERENCE_LIMIT:
                 rows.append((role, key, label, value, paper, change))
-    if not rows:
+    reductions, uncovered = reduction_difference_lines(runs, reference, causes, REDUCTIONS)
+    if not rows and not reductions:
         return ["None (or no design with a published counterpart in the store yet)."]
     lines = ["| design | figure | ours | paper | ours vs paper | cause |",
              "|---|---|---|---|---|---|"]
-    uncovered = 0
     for role, key, label, value, paper, change in rows:
-        numbers = [k for k, c in enumerate(causes, start=1) if key in c["figures"]
-                   and role in c.get("designs", DESIGNS)]
+        numbers = cause_numbers(causes, (role,), key)
         uncovered += not numbers
         ratio = "∞" if change == float("inf") else f"{change:+.0%}"
         lines.append(f"| {TITLES[role]} | {label} | {number_cell(value)} | "
                      f"{number_cell(paper)} | {ratio} | "
                      f"{', '.join(f'({k})' for k in numbers) or 'not stated yet'} |")
+    lines += reductions
     if causes:
         lines += ["", "Causes (measured):", ""]
         lines += [f"{k}. {c['text'].strip()}" for k, c in enumerate(causes, start=1)]

@@ -122,3 +122,32 @@ def test_term_shares_use_the_study_weights():
     assert term_shares({"J_st": float("nan"), "J_sc": 0, "J_en": 1, "J_size": 1},
                        weights) is None
     assert study_weights({**record, "manifest_text": "[objectives]\nw_xx = 1\n"}) is None
+
+
+def test_table5_differences_cite_the_causes_of_either_design(rerun_store, tmp_path):  # noqa: F811
+    from ccdmpc.results.tables import write_tables as tables
+    reference = Reference(reductions={"simultaneous": (
+        "50.0% reduction", "0.00% reduction", "0.00% reduction", "10.0% reduction",
+        "55.0% reduction")})
+    causes = tmp_path / "causes.toml"
+    causes.write_text('[[cause]]\nfigures = ["J_st"]\ndesigns = ["initial"]\n'
+                      'text = "The initial design tracks worse."\n')
+    tables(rerun_store, tmp_path / "r", reference=reference, causes=causes)
+    text = section((tmp_path / "r" / "studies.md").read_text(), "Differences")
+    rows = text.split("Table 5, each design's reduction")[1]
+    # initial i against s: J_st 4 -> 1 (75 % against 50 %: listed, the initial's cause);
+    # J_sc 0 -> 0 and J_en 1 -> 1 (0 % as printed: not listed); J_size 2 -> 2 (0 % against
+    # 10 %: listed, no cause); J_tot (m = 1) 9 -> 4 (55.6 % against 55 %: within 10 %)
+    assert "| Simultaneous CCD-MPC | J_st | 75.0% reduction | 50.0% reduction | (1) |" in rows
+    assert ("| Simultaneous CCD-MPC | J_size | 0.0% reduction | 10.0% reduction | "
+            "not stated yet |") in rows
+    assert "J_sc" not in rows and "J_en" not in rows and "J_tot" not in rows
+    assert "1 difference(s) above have no stated cause yet." in text
+
+
+@pytest.mark.parametrize("text, percent", [
+    ("18.7% reduction", 18.7), ("3.1% increase", -3.1), ("∞ increase", -float("inf")),
+    ("0.00% reduction", 0.0), ("-", None)])
+def test_printed_reductions_read_as_signed_percent(text, percent):
+    from ccdmpc.results.reduction_differences import printed_percent
+    assert printed_percent(text) == percent
