@@ -58,9 +58,10 @@ def copy_committed(relative: str, folder: Path, required: bool = False) -> None:
 
 
 def _compared(out: Path) -> list[Path]:
-    """The tables, front CSVs and figure data a tables run writes under ``out``."""
+    """The tables, front CSVs, figure data and reports a tables run writes under ``out``."""
     return sorted([*(out / "tables").glob("*.md"), *(out / "tables").glob("*.csv"),
-                   *(out / "figures").glob("*.csv"), *out.glob("studies.md")])
+                   *(out / "figures").glob("*.csv"), *out.glob("studies.md"),
+                   *out.glob("robust.md")])
 
 
 @pytest.mark.parametrize("target", sorted(TARGETS))

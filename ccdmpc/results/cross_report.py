@@ -354,11 +354,13 @@ def cross_report(designs: dict[str, CrossDesign], store_path, figure: str | None
 
 def write_cross_report(store_path, out, names: dict | None = None) -> list[Path] | None:
     """Write ``out/robust.md`` and ``out/figures/robust_cross.png``; returns their paths,
-    or None (nothing written) when the store has no robust study."""
+    or None (nothing written) when the store has neither the robust study nor a
+    cross-evaluation run of another design (the UDDS designs' runs are reported before the
+    robust study is there)."""
     from ccdmpc.results.cross_figure import figure_cross
 
     designs = read_cross(store_path, names)
-    if not designs["robust"].exists:
+    if not designs["robust"].exists and not any(d.runs for d in designs.values()):
         return None
     out = Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)

@@ -297,6 +297,18 @@ def test_tables_without_the_robust_study_or_its_runs_say_not_run(studies, tmp_pa
     assert "- On hwfet: not run" in report and (out / "figures" / "robust_cross.png").exists()
 
 
+def test_the_udds_designs_runs_are_reported_before_the_robust_study(evaluated, tmp_path,
+                                                                     capsys):
+    out = tmp_path / "no_robust"
+    assert main(["tables", "--store", str(evaluated.store), "--out", str(out), "--robust",
+                 "absent"]) == 0
+    report = (out / "robust.md").read_text()
+    assert "- Not computed: study `absent` is not in the store." in report
+    plant = next(line for line in report.split("## udds")[1].splitlines()
+                 if line.startswith("| Optimized plant |"))
+    assert "not run" not in plant and "[" in plant  # its runs, with their reruns' range
+
+
 def spoiled(studies, tmp_path, sql: str):
     store = tmp_path / "spoiled.sqlite"
     shutil.copy(studies.store, store)
