@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ccdmpc.closedloop.record import jsonable
 from ccdmpc.objectives import MINIMIZED_TOTAL
@@ -22,7 +22,7 @@ from ccdmpc.study.evaluate import composed_problem, evaluate_design
 from ccdmpc.study.figures import run_series
 from ccdmpc.study.reader import DESIGNS, StoreReader, best_designs, read_studies
 from ccdmpc.study.reported import study_of
-from ccdmpc.study.reruns import checked_manifest
+from ccdmpc.study.reruns import RerunPlan, checked_manifest
 from ccdmpc.study.store import Store
 from ccdmpc.study.study_manifest import StudyManifest
 
@@ -42,18 +42,9 @@ class FigureRun:
     stored: bool
 
 
-@dataclass
-class FigureRunPlan:
-    """The re-simulations of the store's reported designs, and the roles skipped (why)."""
-
-    store: object
-    runs: list[FigureRun] = field(default_factory=list)
-    skipped: dict[str, str] = field(default_factory=dict)
-
-    @property
-    def todo(self) -> list[FigureRun]:
-        """The runs not stored yet."""
-        return [r for r in self.runs if not r.stored]
+class FigureRunPlan(RerunPlan):
+    """The re-simulations of the store's reported designs (``runs``: :class:`FigureRun`,
+    ``todo``: those not stored yet), and the roles skipped (why)."""
 
 
 def plan_figure_runs(store_path, names: dict | None = None) -> FigureRunPlan:
