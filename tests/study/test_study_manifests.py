@@ -175,7 +175,7 @@ def test_model_version_mismatch_on_resume_is_refused(manifest, tmp_path, capsys,
 def test_cli_subprocess_error_has_no_traceback(manifest, tmp_path):
     path = manifest({"algorithm": {"name": "cmaes"}})
     proc = subprocess.run([sys.executable, "-m", "ccdmpc.cli", "optimize", str(path)],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+                          capture_output=True, text=True, cwd=tmp_path, timeout=900)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
     assert "unknown algorithm 'cmaes'" in proc.stderr

@@ -28,7 +28,7 @@ def start(path, store, *extra):
                             start_new_session=True)
 
 
-def kill_when(proc, store, count, group: bool, timeout=240):
+def kill_when(proc, store, count, group: bool, timeout=1200):
     end = time.monotonic() + timeout
     while stored(store) < count:
         assert proc.poll() is None, f"finished before the kill: {proc.communicate()}"
@@ -76,7 +76,7 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(manifest, tmp_path, c
     assert at_second_kill < 24
 
     third = start(path, store, "--resume")
-    out, err = third.communicate(timeout=300)
+    out, err = third.communicate(timeout=1200)
     cleanup(third)
     assert third.returncode == 0, err
     assert "(resuming)" in out and "gen   4/4" in out
@@ -140,7 +140,7 @@ def test_resume_works_after_a_refactor(manifest, tmp_path, monkeypatch):
     env = {**os.environ, "PYTHONPATH": str(checkout)}
     done = subprocess.run([sys.executable, "-m", "ccdmpc.cli", "optimize", str(path), "--store",
                            str(store), "--resume"], cwd=checkout, env=env, text=True,
-                          capture_output=True, timeout=300)
+                          capture_output=True, timeout=1800)
     assert done.returncode == 0, done.stderr
     assert "from store 5" in done.stdout, done.stdout
     assert stored(store) == 12

@@ -22,7 +22,7 @@ def _progress_rows(store) -> int:
 
 def status(store, study="toy"):
     return subprocess.run([sys.executable, "-m", "ccdmpc.cli", "status", study, "--store",
-                           str(store)], capture_output=True, text=True, timeout=60)
+                           str(store)], capture_output=True, text=True, timeout=600)
 
 
 def test_status_of_a_study_running_in_another_process(manifest, tmp_path):

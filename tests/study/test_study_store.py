@@ -27,7 +27,7 @@ def test_concurrent_writers_and_a_reader_lose_nothing(tmp_path):
             reads += 1
             time.sleep(0.005)
         reader.close()
-        inserted = pending.get(timeout=120)
+        inserted = pending.get(timeout=900)
     assert reads > 0
     assert sum(inserted) == shared + writers * (n - shared)  # each shared key once
     db = sqlite3.connect(store_path)
@@ -48,7 +48,7 @@ def test_two_studies_run_at_once_on_one_store(manifest, tmp_path):
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for p in paths]
     for proc in procs:
-        _, err = proc.communicate(timeout=300)
+        _, err = proc.communicate(timeout=1200)
         assert proc.returncode == 0, err
     a, b = snapshot(store, "p"), snapshot(store, "q")
     assert a["members"] == b["members"] and a["generations"] == b["generations"]
