@@ -21,7 +21,7 @@ REDUCED = ("plant_only", "sequential", "simultaneous")
 
 def cause_numbers(causes: list[dict], roles, key: str) -> list[int]:
     """The numbers (from 1) of the causes that explain ``key`` at any of ``roles``."""
-    return [k for k, c in enumerate(causes, start=1) if key in c["figures"]
+    return [k for k, c in enumerate(causes, start=1) if key in c.get("figures", ())
             and any(role in c.get("designs", DESIGNS) for role in roles)]
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.problem import Reference
 from ccdmpc.results.cells import number_cell, reduction
+from ccdmpc.results.order_causes import order_cause_lines, order_step
 from ccdmpc.results.paper_tables import ORDER, order_lines
 from ccdmpc.results.reduction_differences import (
     DIFFERENCE_LIMIT,
@@ -54,8 +55,9 @@ class CausesError(ValueError):
 
 def read_causes(path: Path | None) -> list[dict]:
     """The ``[[cause]]`` entries of ``path``: ``figures`` (the compared figures it explains),
-    optional ``designs`` (roles; default every design) and ``text``. None or a missing
-    file: no causes."""
+    optional ``designs`` (roles; default every design), optional ``orders`` (the steps of
+    the paper's order it explains, :mod:`ccdmpc.results.order_causes`) and ``text``; an
+    entry needs ``figures`` or ``orders``. None or a missing file: no causes."""
     if path is None or not Path(path).is_file():
         return []
     try:
@@ -65,10 +67,16 @@ def read_causes(path: Path | None) -> list[dict]:
     known = {key for key, _ in COMPARED}
     for k, entry in enumerate(entries, start=1):
         unknown = set(entry.get("figures", ())) - known
-        if not entry.get("text") or not entry.get("figures") or unknown:
-            raise CausesError(f"{path}: cause {k}: needs 'figures' (of {sorted(known)}) and "
-                              f"'text'" + (f"; unknown figures {sorted(unknown)}" if unknown
-                                           else ""))
+        if not entry.get("text") or not (entry.get("figures") or entry.get("orders")) \
+                or unknown:
+            raise CausesError(f"{path}: cause {k}: needs 'figures' (of {sorted(known)}) or "
+                              f"'orders', and 'text'" + (f"; unknown figures {sorted(unknown)}"
+                                                         if unknown else ""))
+        steps = [o for o in entry.get("orders", ()) if order_step(o) is None]
+        if steps:
+            raise CausesError(f"{path}: cause {k}: orders {steps} are not steps of the "
+                              f"paper's order (write 'better < worse' with neighbours of "
+                              f"{' < '.join(ORDER)})")
         bad = set(entry.get("designs", ())) - set(DESIGNS)
         if bad:
             raise CausesError(f"{path}: cause {k}: unknown designs {sorted(bad)} "
@@ -92,7 +100,9 @@ def studies_report(studies: dict, runs: dict, reference: Reference | None,
         paper = reference.designs.get(role, {}).get("J_tot_m1")
         lines.append(f"| {TITLES[role]} | {spread_cell(runs.get(role), 'J_tot_m1')} | "
                      f"{number_cell(paper)} | {spread_cell(runs.get(role), MINIMIZED_TOTAL)} |")
-    lines += ["", *order_lines(runs, list(zip(ORDER, ORDER[1:], strict=False))), "",
+    order_causes = order_cause_lines(runs, causes)
+    lines += ["", *order_lines(runs, list(zip(ORDER, ORDER[1:], strict=False))),
+              *(["", *order_causes] if order_causes else []), "",
               "## What co-design gains over plant-only optimization", "",
               *_gain_lines(runs), "",
               "## The controller variables the GA chooses", "",
@@ -230,7 +240,10 @@ def _difference_lines(runs: dict, reference: Reference, causes: list[dict]) -> l
                 rows.append((role, key, label, value, paper, change))
     reductions, uncovered = reduction_difference_lines(runs, reference, causes, REDUCTIONS)
     if not rows and not reductions:
-        return ["None (or no design with a published counterpart in the store yet)."]
+        return ["None (or no design with a published counterpart in the store yet)."] + (
+            ["", "Causes (measured):", "",
+             *[f"{k}. {c['text'].strip()}" for k, c in enumerate(causes, start=1)]]
+            if causes else [])
     lines = ["| design | figure | ours | paper | ours vs paper | cause |",
              "|---|---|---|---|---|---|"]
     for role, key, label, value, paper, change in rows:

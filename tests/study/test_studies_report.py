@@ -44,6 +44,23 @@ def test_the_ordering_is_stated_against_the_spread(rerun_store, tmp_path):  # no
     assert "Simultaneous CCD-MPC < Sequential CCD-MPC in J_tot (m = 4): holds" in text
 
 
+def test_a_step_of_the_order_that_does_not_hold_cites_the_causes_naming_it(
+        rerun_store, tmp_path):  # noqa: F811
+    # s against q overlaps in J_tot (m = 1) only; q < p holds in both totals (q [5, 5.2],
+    # p [6.9, 7.5]; [20, 21] against [29, 31]); p < i is unknown (i has no reruns)
+    text = page(rerun_store, tmp_path, '[[cause]]\norders = ["simultaneous < sequential"]\n'
+                'text = "The GA stopped early."\n[[cause]]\n'
+                'orders = ["sequential < plant_only"]\ntext = "Not cited."\n')
+    order = section(text, "Does the paper's ordering hold?")
+    assert ("- Why Simultaneous CCD-MPC < Sequential CCD-MPC does not hold in J_tot (m = 1): "
+            "(1).") in order
+    assert order.count("- Why ") == 1
+    assert "1. The GA stopped early." in section(text, "Differences")
+    bare = page(rerun_store, tmp_path)
+    assert ("- Why Simultaneous CCD-MPC < Sequential CCD-MPC does not hold in J_tot (m = 1): "
+            "not stated yet.") in bare
+
+
 def test_the_gain_over_the_optimized_plant_pairs_each_tolerance(rerun_store, tmp_path):  # noqa: F811
     text = page(rerun_store, tmp_path)
     gains = section(text, "What co-design gains")
@@ -81,6 +98,8 @@ def test_each_difference_over_ten_percent_cites_its_cause(rerun_store, tmp_path)
     ('[[cause]]\nfigures = ["J_st"]\ndesigns = ["best"]\ntext = "a"\n',
      "cause 1: unknown designs \\['best'\\]"),
     ("[[cause]\n", "causes.toml: "),
+    ('[[cause]]\norders = ["plant_only < simultaneous"]\ntext = "a"\n',
+     "cause 1: orders \\['plant_only < simultaneous'\\] are not steps"),
 ])
 def test_a_malformed_causes_file_is_one_error_naming_it(tmp_path, text, message):
     path = tmp_path / "causes.toml"
