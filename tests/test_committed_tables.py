@@ -58,10 +58,12 @@ def copy_committed(relative: str, folder: Path, required: bool = False) -> None:
 
 
 def _compared(out: Path) -> list[Path]:
-    """The tables, front CSVs, figure data and reports a tables run writes under ``out``."""
+    """The tables, front CSVs, figure data, reports and explore outputs (front and
+    compromise, the data of its figures) a tables run writes under ``out``."""
     return sorted([*(out / "tables").glob("*.md"), *(out / "tables").glob("*.csv"),
                    *(out / "figures").glob("*.csv"), *out.glob("studies.md"),
-                   *out.glob("robust.md")])
+                   *out.glob("robust.md"), *(out / "explore").glob("*/front.csv"),
+                   *(out / "explore").glob("*/compromise.json")])
 
 
 @pytest.mark.parametrize("target", sorted(TARGETS))

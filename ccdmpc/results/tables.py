@@ -20,6 +20,8 @@ from pathlib import Path
 
 from ccdmpc.problem import ProblemError, Reference, get_problem
 from ccdmpc.results.cross_report import write_cross_report
+from ccdmpc.results.explore import compromise as explore_compromise
+from ccdmpc.results.explore import load_front, parse_weights, write_explore
 from ccdmpc.results.paper_figures import (
     figure_convergence,
     figure_data_path,
@@ -50,7 +52,10 @@ def write_tables(store_path, out, names: dict | None = None,
                  reference: Reference | None = None, causes: Path | None = None) -> list[Path]:
     """Write ``out/tables/table{3,4,5}.md``, ``pareto_compromise.md``, the fronts' CSVs,
     ``out/figures/*.png`` (the convergence figure and, where the store holds their
-    re-simulations, Figs. 5-6, each with its data as CSV), ``out/studies.md``
+    re-simulations, Figs. 5-6, each with its data as CSV), ``out/explore/STUDY/`` for each
+    NSGA-II study with a successful evaluation (what ``ccdmpc explore STUDY`` writes with
+    its defaults: the front, the compromise for the manifest's weights with m = 4, the two
+    trade-off figures), ``out/studies.md``
     (:mod:`ccdmpc.results.studies_report`, with the causes file ``causes``) and, with a
     robust study (role ``robust`` of ``names``) in the store, ``out/robust.md``
     (:mod:`ccdmpc.results.cross_report`); returns the paths.
@@ -109,6 +114,10 @@ def write_tables(store_path, out, names: dict | None = None,
         fig = figure_pareto(studies[role], designs, figures / f"{role}_front.png")
         csv_path = front_csv(studies[role], tables / f"{role}_front.csv")
         written += [p for p in (fig, csv_path) if p is not None]
+        if studies[role].unique_ok():
+            front = load_front(store_path, studies[role].name)
+            choice = explore_compromise(front, parse_weights(None, front), 4)
+            written += write_explore(front, choice, out / "explore" / studies[role].name)
     page = out / "studies.md"
     page.write_text(studies_report(studies, {role: runs[role] for role in DESIGNS},
                                    reference, read_causes(causes), store_path))

@@ -147,6 +147,24 @@ def test_compromise_minimizes_eq4_on_the_front(short_store, tmp_path, weights, m
     assert design and all(float(rows[best][n]) == v for n, v in design.items())
 
 
+def test_the_tables_write_what_explore_writes_with_its_defaults(short_store, tmp_path):
+    """``ccdmpc tables`` explores each NSGA-II study: its front and the compromise for the
+    manifest's weights with m = 4, both checked against a brute force on the store."""
+    out = tmp_path / "r"
+    assert main(["tables", "--store", str(short_store), "--out", str(out),
+                 "--pareto-2obj", SHORT]) == 0
+    folder = out / "explore" / SHORT
+    rows = read_front(folder)
+    assert {r["key"] for r in rows} == brute_force_front(
+        stored_ok(short_store, SHORT, ("J_st", "J_size")))
+    w = {"J_st": 0.5, "J_size": 0.5}  # the manifest's w_st and w_size
+    best = min(range(len(rows)), key=lambda k: (eq4(rows[k], w, 4), k))
+    choice = json.loads((folder / "compromise.json").read_text())
+    assert choice["index"] == best and choice["m"] == 4 and choice["weights"] == w
+    for name in ("front_pairs.png", "front_parallel.png"):
+        assert_valid_png(folder / name)
+
+
 def test_weights_move_the_compromise_along_the_front(short_store, tmp_path):
     chosen = set()
     for k, weights in enumerate(("1000,0.001", "0.001,1000", "0.5,0.5")):
