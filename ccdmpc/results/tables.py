@@ -22,6 +22,7 @@ from ccdmpc.problem import ProblemError, Reference, get_problem
 from ccdmpc.results.cross_report import write_cross_report
 from ccdmpc.results.explore import compromise as explore_compromise
 from ccdmpc.results.explore import load_front, parse_weights, write_explore
+from ccdmpc.results.front_report import front_lines
 from ccdmpc.results.paper_figures import (
     figure_convergence,
     figure_data_path,
@@ -120,6 +121,7 @@ def write_tables(store_path, out, names: dict | None = None,
             written += write_explore(front, choice, out / "explore" / studies[role].name)
     page = out / "studies.md"
     page.write_text(studies_report(studies, {role: runs[role] for role in DESIGNS},
-                                   reference, read_causes(causes), store_path))
+                                   reference, read_causes(causes), store_path,
+                                   front_lines(studies, designs, runs)))
     written.append(page)
     return written + (write_cross_report(store_path, out, names) or [])
