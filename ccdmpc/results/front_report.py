@@ -58,6 +58,7 @@ def front_lines(studies: dict, designs: dict, runs: dict) -> list[str]:
         lines += [f"- `{study.name}` ({study.record['status']}; NSGA-II over "
                   f"{', '.join(objectives)}): {len(front)} non-dominated of "
                   f"{len(study.unique_ok())} successful designs. Over the front: {spans}."]
+        lines += ["  - " + line for line in _progress(study)]
         pick, best = runs.get(role), runs.get("simultaneous")
         for metric, label in ((MINIMIZED_TOTAL, "J_tot (m = 4)"),
                               ("J_tot_m1", "J_tot (m = 1)")):
@@ -70,6 +71,24 @@ def front_lines(studies: dict, designs: dict, runs: dict) -> list[str]:
     return ["Each front's compromise pick is Eq. (4) with its manifest's weights and m = 4 "
             "(`ccdmpc explore`; each front's outputs are in `explore/` beside this page); "
             "dominance compares stored runs in the front's own objectives.", "", *lines]
+
+
+def _progress(study) -> list[str]:
+    """Each objective's lowest value evaluated by a quarter, half, three quarters and all of
+    the stored generations: whether the front's ends were still moving."""
+    last = max((r["generation"] for r in study.members), default=0)
+    marks = sorted({max(1, round(last * q / 4)) for q in (1, 2, 3, 4)})
+    if not marks:
+        return []
+    cells = []
+    for o in study.objectives:
+        lows = [min((float(r["metrics"][o]) for r in study.members
+                     if r["status"] == "ok" and r["generation"] <= g
+                     and isinstance(r["metrics"].get(o), (int, float))), default=None)
+                for g in marks]
+        cells.append(f"{o} " + ", ".join(number_cell(v) for v in lows))
+    return [f"Lowest value evaluated by generation {', '.join(map(str, marks))}: "
+            + "; ".join(cells) + "."]
 
 
 def _against_ga(study, studies: dict, designs: dict, front: list[dict]) -> list[str]:

@@ -15,6 +15,7 @@ def row(key, j_st, j_size, generation=1):
 class Study:
     def __init__(self, name, rows, objectives=("J_st", "J_size"), settings="h"):
         self.name, self.rows, self.objectives = name, rows, list(objectives)
+        self.members = rows
         self.record = {"status": "finished", "settings_hash": settings, "model_version": "v"}
 
     exists = True
@@ -59,3 +60,11 @@ def test_the_front_is_counted_against_the_ga_designs():
 def test_no_front_in_the_store_says_so():
     lines = front_lines({"pareto": Study("pareto", [])}, {}, {})
     assert lines == ["No NSGA-II study with a successful evaluation in the store yet."]
+
+
+def test_the_lowest_value_of_each_objective_is_followed_over_the_generations():
+    # generations 1-4; J_st lowest 3, 2, 2, 1 by generation 1, 2, 3, 4; J_size 9, 9, 4, 4
+    rows = [row("a", 3, 9, 1), row("b", 2, 10, 2), row("c", 5, 4, 3), row("d", 1, 20, 4)]
+    text = "\n".join(front_lines({"pareto": Study("pareto", rows)}, {}, {}))
+    assert ("Lowest value evaluated by generation 1, 2, 3, 4: J_st 3, 2, 2, 1; "
+            "J_size 9, 9, 4, 4.") in text
