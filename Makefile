@@ -97,10 +97,13 @@ robust-study: $(STAMP)
 # After make studies: the reported designs' reruns and the Figs. 5-6 re-simulations into
 # the store (make reruns), the tables (Figs. 5-6 drawn from the store) with every state of
 # the four best designs re-simulated into results/trajectories/, and the pareto front
-# explored with its compromise pick re-simulated (results/explore/pareto/).
+# explored with its compromise pick re-simulated (results/explore/pareto/), and explored
+# again with the GA studies' designs pooled into its front (results/explore/pareto_pooled/).
 study-results: reruns
 	$(PY) -m ccdmpc.cli tables --so-far plant_only --trajectories
 	$(PY) -m ccdmpc.cli explore pareto --out results/explore/pareto --resimulate compromise
+	$(PY) -m ccdmpc.cli explore pareto --pool plant_only sequential simultaneous \
+		--out results/explore/pareto_pooled
 
 # Take the rows of other evaluation versions than this code's out of the store (VACUUM),
 # then export (the export gets a delete line for each row gone).

@@ -108,7 +108,7 @@ def cmd_explore(args) -> int:
     """``ccdmpc explore``."""
     from ccdmpc.results import explore
 
-    front = explore.load_front(args.store, args.study)  # every input is checked first
+    front = explore.load_front(args.store, args.study, args.pool or ())  # inputs checked first
     choice = explore.compromise(front, explore.parse_weights(args.weights, front),
                                 explore.parse_m(args.m))
     plan = None

@@ -133,6 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "0.5 0.5; default: the study manifest's w_st, w_sc, w_en, w_size)")
     p.add_argument("--m", default="4", help="compromise-programming exponent, integer >= 1 "
                                             "(default 4, as in the paper)")
+    p.add_argument("--pool", nargs="+", metavar="STUDY",
+                   help="other studies of the same evaluation whose successful designs "
+                        "compete for the front (e.g. plant_only sequential simultaneous)")
     p.add_argument("--out", help="output folder (default results/explore/STUDY)")
     p.add_argument("--resimulate", metavar="INDEX",
                    help="also re-simulate row INDEX of front.csv (or 'compromise': the "

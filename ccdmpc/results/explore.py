@@ -10,6 +10,11 @@ Reads the store and never simulates (re-simulation is :mod:`ccdmpc.study.resimul
 * ``front_pairs.png`` (pairwise objectives) and ``front_parallel.png`` (free design
   variables by their bounds - controller choices by position in the choice list - then the
   objectives by their range on the front), the compromise marked.
+
+``--pool STUDY ...`` lets the successful evaluations of other studies of the same
+evaluation (settings hash, model and code version) compete for the front, for example the
+single-objective GA studies, whose designs an NSGA-II run of the same budget may not reach;
+``front.csv`` then names the study each member comes from.
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccdmpc.objectives import metric_names, objective_names
@@ -26,6 +32,10 @@ from ccdmpc.study.front import compromise_index, front_rows, total
 from ccdmpc.study.reader import StoreReader
 
 FORMULA = "J_tot = sum_i w_i * J_i**m (Eq. 4; ccdmpc.objectives.total_objective)"
+
+
+#: The study records that must agree for two studies' evaluations to share one front.
+SAME_EVALUATION = ("settings_hash", "model_version", "code_version")
 
 
 class ExploreError(ValueError):
@@ -55,6 +65,10 @@ class Front:
         The manifest's outer weights (w_st, w_sc, w_en, w_size) by objective name.
     rows, evaluated : list of dict
         Front members in ``front.csv`` order; every successful evaluation, each once.
+    pool : tuple of str
+        The other studies whose evaluations competed for the front (``--pool``).
+    sources : dict
+        The study each evaluation key comes from (the first to hold it, ``study`` first).
     """
 
     study: str
@@ -63,25 +77,48 @@ class Front:
     default_weights: dict
     rows: list
     evaluated: list
+    pool: tuple[str, ...] = ()
+    sources: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """How figures name the front: the study, and the pooled studies if any."""
+        return repr(self.study) + (f" pooled with {', '.join(self.pool)}" if self.pool else "")
 
 
-def load_front(store_path, study: str) -> Front:
-    """Read ``study`` from the store and compute its front (pymoo non-dominated sorting)."""
+def load_front(store_path, study: str, pool: Sequence[str] = ()) -> Front:
+    """Read ``study`` (and the studies of ``pool``) from the store and compute the front
+    of their successful evaluations in ``study``'s objectives (pymoo non-dominated
+    sorting)."""
     with StoreReader(store_path) as reader:
         data = reader.stored_study(study)
+        pooled = [reader.stored_study(name) for name in dict.fromkeys(pool) if name != study]
         names = reader.study_names()
-    if not data.exists:
-        raise ExploreError(f"{store_path}: no study {study!r} (stored: "
-                           f"{', '.join(names) or 'none'})")
+    for s in (data, *pooled):
+        if not s.exists:
+            raise ExploreError(f"{store_path}: no study {s.name!r} (stored: "
+                               f"{', '.join(names) or 'none'})")
     objectives = tuple(data.objectives)
     if data.record["algorithm"] != "nsga2" or len(objectives) < 2:
         raise ExploreError(f"study {study!r} is not multi-objective ({data.record['algorithm']}"
                            f" over {list(objectives)}); explore needs an NSGA-II study")
-    evaluated = data.unique_ok()
+    for other in pooled:
+        differs = [k for k in SAME_EVALUATION if other.record.get(k) != data.record.get(k)]
+        if differs:
+            raise ExploreError(f"--pool: study {other.name!r} was evaluated otherwise than "
+                               f"{study!r} ({', '.join(differs)} differ); only studies of "
+                               "the same evaluation can share a front")
+    evaluated, sources = [], {}
+    for s in (data, *pooled):
+        for row in s.unique_ok():
+            if row["key"] not in sources:
+                sources[row["key"]] = s.name
+                evaluated.append(row)
     rows = front_rows(evaluated, objectives)
     if not rows:
         raise ExploreError(f"study {study!r} has no successful evaluations yet")
-    return Front(study, data.record, objectives, dict(data.weights), rows, evaluated)
+    return Front(study, data.record, objectives, dict(data.weights), rows, evaluated,
+                 tuple(s.name for s in pooled), sources)
 
 
 def parse_weights(texts, front: Front) -> dict[str, float]:
@@ -122,7 +159,9 @@ def compromise(front: Front, weights: dict, m: int) -> dict:
     totals = [total(row, weights, m) for row in front.rows]
     index = compromise_index(front.rows, weights, m)
     row = front.rows[index]
-    return {"study": front.study, "index": index, "key": row["key"],
+    pooled = {"pool": list(front.pool), "from_study": front.sources[row["key"]]} \
+        if front.pool else {}
+    return {"study": front.study, **pooled, "index": index, "key": row["key"],
             "objectives": {o: row["metrics"][o] for o in front.objectives},
             "J_tot": totals[index], "weights": dict(weights), "m": m, "formula": FORMULA,
             "design": row["design"], "first_generation": row["generation"],
@@ -139,19 +178,21 @@ def design_names(front: Front) -> list[str]:
 
 
 def write_front_csv(front: Front, path: Path) -> Path:
-    """``front.csv``: index, design variables, study objectives, other J's, generation, key."""
+    """``front.csv``: index, design variables, study objectives, other J's, generation, key
+    (and, for a pooled front, the study of each member)."""
     names = design_names(front)
     extra = [n for n in metric_names() if n not in front.objectives]
+    source = ["study"] if front.pool else []
     with Path(path).open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["index", *names, *front.objectives, *extra, "first_generation",
-                         "key"])
+                         "key", *source])
         for k, row in enumerate(front.rows):
             values = {**row["design"]["plant"], **row["design"]["controller"]}
             writer.writerow([k, *(repr(float(values[n])) for n in names),
                              *(repr(float(row["metrics"][o])) for o in front.objectives),
                              *(row["metrics"].get(n) for n in extra), row["generation"],
-                             row["key"]])
+                             row["key"], *([front.sources[row["key"]]] if source else [])])
     return Path(path)
 
 
@@ -218,7 +259,7 @@ def figure_pairs(front: Front, choice: dict, path: Path) -> Path:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     weights = ", ".join(f"w({o}) = {w:g}" for o, w in choice["weights"].items())
-    fig.suptitle(f"Study {front.study!r}: {len(front.rows)} non-dominated of "
+    fig.suptitle(f"Study {front.label}: {len(front.rows)} non-dominated of "
                  f"{len(front.evaluated)} successful designs\ncompromise for {weights}, "
                  f"m = {choice['m']}", fontsize=9)
     fig.tight_layout()
@@ -255,7 +296,7 @@ def figure_parallel(front: Front, choice: dict, path: Path) -> Path:
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel("normalized value")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title(f"Front of study {front.study!r} ({len(front.rows)} designs): design "
+    ax.set_title(f"Front of study {front.label} ({len(front.rows)} designs): design "
                  "variables by their bounds, objectives by their range", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -267,7 +308,7 @@ def summary(front: Front, choice: dict) -> str:
     """What ``ccdmpc explore`` prints about the front and the compromise."""
     weights = ", ".join(f"{o}={w:g}" for o, w in choice["weights"].items())
     values = ", ".join(f"{o}={v:.4g}" for o, v in choice["objectives"].items())
-    return (f"study {front.study!r}: {len(front.rows)} non-dominated of "
+    return (f"study {front.label}: {len(front.rows)} non-dominated of "
             f"{len(front.evaluated)} successful evaluations (objectives "
             f"{', '.join(front.objectives)})\ncompromise (weights {weights}; m={choice['m']}): "
             f"front index {choice['index']}, {values}, J_tot={choice['J_tot']:.4g}")

@@ -10,8 +10,10 @@ successful evaluation:
   (:func:`ccdmpc.results.spread.order_statement`);
 * the front against the GA studies: how many front members a design the GA studies
   evaluated dominates, and whether each GA study's best design is dominated by a front
-  member or lies where the front does not reach. Only studies run with the same evaluation
-  (settings hash and model version) are compared; dominance is between stored runs.
+  member or lies where the front does not reach, and the front of both pooled (what
+  ``ccdmpc explore STUDY --pool ...`` draws) with its compromise pick. Only studies run
+  with the same evaluation (settings hash, model and code version) are compared;
+  dominance is between stored runs.
 """
 
 from __future__ import annotations
@@ -20,10 +22,11 @@ from collections.abc import Sequence
 
 from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.results.cells import number_cell
+from ccdmpc.results.explore import SAME_EVALUATION
 from ccdmpc.results.spread import order_statement
-from ccdmpc.study.front import front_rows
+from ccdmpc.study.front import compromise_index, front_rows, total
 from ccdmpc.study.reader import TITLES
-from ccdmpc.study.reported import FRONTS
+from ccdmpc.study.reported import COMPROMISE_M, FRONTS
 
 #: The single-objective GA studies a front is compared with.
 GA_STUDIES = ("plant_only", "sequential", "simultaneous")
@@ -36,8 +39,26 @@ def dominates(a: dict, b: dict, objectives: Sequence[str]) -> bool:
     return all(p <= q for p, q in zip(x, y, strict=True)) and x != y
 
 
+def _pooled(study, ga: list, objectives: list) -> str:
+    """The front of the study's and the GA studies' evaluations together, as ``ccdmpc
+    explore STUDY --pool ...`` draws it, and its compromise pick."""
+    source = {}
+    for s in (study, *ga):
+        for row in s.unique_ok():
+            source.setdefault(row["key"], (s.name, row))
+    front = front_rows([row for _, row in source.values()], objectives)
+    weights = {o: study.weights[o] for o in objectives}
+    pick = front[compromise_index(front, weights, COMPROMISE_M)]
+    counts = ", ".join(f"{sum(source[r['key']][0] == s.name for r in front)} from "
+                       f"`{s.name}`" for s in (study, *ga))
+    return (f"Pooled with them (`ccdmpc explore {study.name} --pool "
+            f"{' '.join(s.name for s in ga)}`), the front has {len(front)} members ({counts}); "
+            f"its compromise pick comes from `{source[pick['key']][0]}`, with Eq. (4) at "
+            f"{number_cell(total(pick, weights, COMPROMISE_M))}.")
+
+
 def _same_evaluation(a, b) -> bool:
-    return all(a.record.get(k) == b.record.get(k) for k in ("settings_hash", "model_version"))
+    return all(a.record.get(k) == b.record.get(k) for k in SAME_EVALUATION)
 
 
 def front_lines(studies: dict, designs: dict, runs: dict) -> list[str]:
@@ -102,6 +123,7 @@ def _against_ga(study, studies: dict, designs: dict, front: list[dict]) -> list[
     out = [f"{beaten} of its {len(front)} front members are dominated by one of the "
            f"{len(pool)} designs the GA studies ({', '.join(f'`{s.name}`' for s in ga)}) "
            "evaluated."]
+    out.append(_pooled(study, ga, objectives))
     for role in GA_STUDIES:
         row = designs.get(role)
         if row is None or not _same_evaluation(studies[role], study):

@@ -30,6 +30,9 @@ TOY_STUDIES = {
     "single": {"algorithm": {"n_gen": 1}},
     "gone": {"algorithm": {"name": "nsga2", "pop_size": 4, "n_gen": 1,
                            "objectives": ["J_st", "J_size"]}},
+    # another evaluation: the closed loop stops at 2 s instead of 4 s
+    "shorter": {"algorithm": {"n_gen": 1},
+                "run": {"problem": "toys.thermal_loop", "until_s": 2.0}},
 }
 
 
@@ -165,6 +168,30 @@ def test_the_tables_write_what_explore_writes_with_its_defaults(short_store, tmp
         assert_valid_png(folder / name)
 
 
+SHORT_GA = ("plant_only_short", "sequential_short", "simultaneous_short")
+
+
+def test_a_pooled_front_is_the_nondominated_set_of_every_pooled_study(short_store, tmp_path):
+    """The GA studies' designs compete for the front: brute force over the union of the
+    four studies' successful evaluations, each member named by the first study holding it."""
+    assert explore(short_store, SHORT, tmp_path, "--pool", *SHORT_GA) == 0
+    points, first = {}, {}
+    for study in (SHORT, *SHORT_GA):
+        for key, point in stored_ok(short_store, study, ("J_st", "J_size")).items():
+            points.setdefault(key, point)
+            first.setdefault(key, study)
+    rows = read_front(tmp_path)
+    assert {r["key"] for r in rows} == brute_force_front(points)
+    assert {r["study"] for r in rows} - {SHORT}  # the GA studies reach the front here
+    assert all(r["study"] == first[r["key"]] for r in rows)
+    choice = json.loads((tmp_path / "compromise.json").read_text())
+    assert choice["pool"] == list(SHORT_GA)
+    assert choice["from_study"] == rows[choice["index"]]["study"]
+    alone = tmp_path / "alone"
+    assert explore(short_store, SHORT, alone) == 0
+    assert "study" not in read_front(alone)[0]  # a front of one study keeps its columns
+
+
 def test_weights_move_the_compromise_along_the_front(short_store, tmp_path):
     chosen = set()
     for k, weights in enumerate(("1000,0.001", "0.001,1000", "0.5,0.5")):
@@ -221,6 +248,9 @@ def test_resimulate_compromise_runs_the_compromise_pick(toy_store, tmp_path):
     ("front2", ["--resimulate", "99"], "--resimulate: expected an index"),
     ("front2", ["--resimulate", "-1"], "--resimulate: expected an index"),
     ("gone", ["--resimulate", "0"], "manifest not found"),
+    ("front2", ["--pool", "nope"], "no study 'nope'"),
+    ("front2", ["--pool", "single", "shorter"], "--pool: study 'shorter' was evaluated "
+                                                "otherwise than 'front2' (settings_hash"),
 ])
 def test_bad_input_is_one_line_and_exit_2(toy_store, tmp_path, capsys, study, args, message):
     out = tmp_path / "out"

@@ -16,7 +16,9 @@ class Study:
     def __init__(self, name, rows, objectives=("J_st", "J_size"), settings="h"):
         self.name, self.rows, self.objectives = name, rows, list(objectives)
         self.members = rows
-        self.record = {"status": "finished", "settings_hash": settings, "model_version": "v"}
+        self.record = {"status": "finished", "settings_hash": settings, "model_version": "v",
+                       "code_version": "12"}
+        self.weights = {"J_st": 0.5, "J_sc": 0.5, "J_en": 0.5, "J_size": 0.5}
 
     exists = True
 
@@ -54,6 +56,11 @@ def test_the_front_is_counted_against_the_ga_designs():
     # f1 (1, 5) and f2 (2, 3) and f3 (4, 1) against g2 (5, 6): all three dominate it
     assert "Simultaneous CCD-MPC (J_st 5, J_size 6): dominated by 3 front members." in text
     assert "Sequential CCD-MPC" not in text
+    # pooled: f1 (1, 5), g1 (1.5, 2) and f3 (4, 1) (g1 dominates f2, f2 dominates x);
+    # Eq. (4), m = 4, w = 0.5: f1 313, g1 0.5 (1.5^4 + 2^4) = 10.53, f3 128.5
+    assert ("the front has 3 members (2 from `pareto_2obj`, 1 from `plant_only`, 0 from "
+            "`simultaneous`); its compromise pick comes from `plant_only`, with Eq. (4) at "
+            "10.5.") in text
     assert "a design is not in the store" in text  # no reruns passed: no order stated
 
 
