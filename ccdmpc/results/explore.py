@@ -86,6 +86,18 @@ class Front:
         return repr(self.study) + (f" pooled with {', '.join(self.pool)}" if self.pool else "")
 
 
+def pooled_rows(studies) -> tuple[list[dict], dict[str, str]]:
+    """The successful evaluations of ``studies``, each key once, and the study each comes
+    from (the first holding it)."""
+    evaluated, sources = [], {}
+    for study in studies:
+        for row in study.unique_ok():
+            if row["key"] not in sources:
+                sources[row["key"]] = study.name
+                evaluated.append(row)
+    return evaluated, sources
+
+
 def load_front(store_path, study: str, pool: Sequence[str] = ()) -> Front:
     """Read ``study`` (and the studies of ``pool``) from the store and compute the front
     of their successful evaluations in ``study``'s objectives (pymoo non-dominated
@@ -108,12 +120,7 @@ def load_front(store_path, study: str, pool: Sequence[str] = ()) -> Front:
             raise ExploreError(f"--pool: study {other.name!r} was evaluated otherwise than "
                                f"{study!r} ({', '.join(differs)} differ); only studies of "
                                "the same evaluation can share a front")
-    evaluated, sources = [], {}
-    for s in (data, *pooled):
-        for row in s.unique_ok():
-            if row["key"] not in sources:
-                sources[row["key"]] = s.name
-                evaluated.append(row)
+    evaluated, sources = pooled_rows((data, *pooled))
     rows = front_rows(evaluated, objectives)
     if not rows:
         raise ExploreError(f"study {study!r} has no successful evaluations yet")

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.results.cells import number_cell
-from ccdmpc.results.explore import SAME_EVALUATION
+from ccdmpc.results.explore import SAME_EVALUATION, pooled_rows
 from ccdmpc.results.spread import order_statement
 from ccdmpc.study.front import compromise_index, front_rows, total
 from ccdmpc.study.reader import TITLES
@@ -42,18 +42,15 @@ def dominates(a: dict, b: dict, objectives: Sequence[str]) -> bool:
 def _pooled(study, ga: list, objectives: list) -> str:
     """The front of the study's and the GA studies' evaluations together, as ``ccdmpc
     explore STUDY --pool ...`` draws it, and its compromise pick."""
-    source = {}
-    for s in (study, *ga):
-        for row in s.unique_ok():
-            source.setdefault(row["key"], (s.name, row))
-    front = front_rows([row for _, row in source.values()], objectives)
+    evaluated, source = pooled_rows((study, *ga))
+    front = front_rows(evaluated, objectives)
     weights = {o: study.weights[o] for o in objectives}
     pick = front[compromise_index(front, weights, COMPROMISE_M)]
-    counts = ", ".join(f"{sum(source[r['key']][0] == s.name for r in front)} from "
+    counts = ", ".join(f"{sum(source[r['key']] == s.name for r in front)} from "
                        f"`{s.name}`" for s in (study, *ga))
     return (f"Pooled with them (`ccdmpc explore {study.name} --pool "
             f"{' '.join(s.name for s in ga)}`), the front has {len(front)} members ({counts}); "
-            f"its compromise pick comes from `{source[pick['key']][0]}`, with Eq. (4) at "
+            f"its compromise pick comes from `{source[pick['key']]}`, with Eq. (4) at "
             f"{number_cell(total(pick, weights, COMPROMISE_M))}.")
 
 
