@@ -16,19 +16,23 @@ evaluation and model version.
 Two statements close it, each with its numbers and whether the ranges separate
 (:func:`ccdmpc.results.spread.separation`): what the simultaneous study's design (found
 on its one cycle, the *home* cycle) loses on every other cycle against the robust
-design, and what the robust design gives up on the home cycle.
+design, and what the robust design gives up on the home cycle. Then every design scored
+over the robust study's cycles as that study scores its designs
+(:mod:`ccdmpc.results.cross_score`).
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ccdmpc.objectives import MINIMIZED_TOTAL
 from ccdmpc.results.cells import number_cell
-from ccdmpc.results.spread import NOT_RUN, DesignRuns, separation, spread_cell, telling_digits
+from ccdmpc.results.cross_compare import comparison
+from ccdmpc.results.cross_score import score_section
+from ccdmpc.results.spread import NOT_RUN, DesignRuns, spread_cell
 from ccdmpc.study.cross_evaluation import CYCLES, TOLERANCES, manifest_cycles
 from ccdmpc.study.reader import TITLES as STUDY_TITLES
 from ccdmpc.study.reader import StoreReader
@@ -42,10 +46,6 @@ TITLES = {**{r: STUDY_TITLES[r] for r in ROLES[:3]}, "robust": "Robust CCD-MPC"}
 METRICS = (("J_st", "J_st"), ("J_sc", "J_sc"), ("J_en", "J_en"),
            (MINIMIZED_TOTAL, "J_tot (m = 4)"),
            ("mean_abs_speed_error_mph", "mean abs speed error (mph)"))
-#: The figure the two closing statements compare (the one both GAs minimize).
-COMPARED = (MINIMIZED_TOTAL, "J_tot (m = 4)")
-#: The objectives whose stored-run change the statements list beside it.
-BESIDE = ("J_st", "J_sc", "J_en")
 VIOLATION = "max_violation."
 
 
@@ -53,8 +53,8 @@ VIOLATION = "max_violation."
 class CrossDesign:
     """One reported design: its ``study`` (name; ``exists``: in the store), its stored
     best ``row`` (None: no successful evaluation), whether the study is ``finished``, per
-    cycle its runs (None: none stored at the study's tolerance), and the text of the
-    study's manifest."""
+    cycle its runs (None: none stored at the study's tolerance), the text of the study's
+    manifest, and the outer weights ``w_i`` of Eq. (4) it ran with (by objective name)."""
 
     role: str
     study: str
@@ -63,6 +63,7 @@ class CrossDesign:
     finished: bool
     runs: dict[str, DesignRuns | None]
     manifest_text: str = ""
+    weights: dict[str, float] = field(default_factory=dict)
 
     @property
     def title(self) -> str:
@@ -111,7 +112,7 @@ def read_cross(store_path, names: dict | None = None) -> dict[str, CrossDesign]:
                 role, study.name, study.exists, best,
                 study.exists and study.record["status"] == "finished",
                 _by_cycle(best, rows) if best else {},
-                study.record["manifest_text"] if study.exists else "")
+                study.record["manifest_text"] if study.exists else "", dict(study.weights))
     return out
 
 
@@ -212,55 +213,6 @@ def design_table(designs: dict[str, CrossDesign]) -> list[str]:
     return lines
 
 
-def _span_text(runs: DesignRuns, metric: str, digits: int) -> str:
-    span = runs.span(metric)
-    value = number_cell(runs.value(metric), digits)
-    if span is None:
-        return f"{value} [{NOT_RUN}]"
-    return f"{value} [{number_cell(span[0], digits)}, {number_cell(span[1], digits)}]"
-
-
-def _changes(a: DesignRuns, b: DesignRuns) -> str:
-    """The stored-run change of :data:`BESIDE` from ``b`` to ``a`` in %."""
-    parts = []
-    for name in BESIDE:
-        x, y = a.value(name), b.value(name)
-        if x is not None and y:
-            parts.append(f"{name} {(x - y) / abs(y) * 100:+.1f} %")
-    return ", ".join(parts)
-
-
-def comparison(cycle: str, worse: tuple[str, DesignRuns], better: tuple[str, DesignRuns],
-               verbs: tuple[str, str]) -> str:
-    """How design ``worse`` fares against ``better`` on ``cycle`` in :data:`COMPARED`:
-    the change in %, both values with their ranges, the other objectives' changes, and
-    whether the ranges separate (``verbs``: the words for a loss and for a gain)."""
-    metric, label = COMPARED
-    (wname, w), (bname, b) = worse, better
-    wv, bv = w.value(metric), b.value(metric)
-    if wv is None or bv is None or not bv:
-        return f"On {cycle}: {label} is missing for {wname} or {bname}."
-    change = (wv - bv) / abs(bv) * 100
-    verb = verbs[0] if change >= 0 else verbs[1]
-    ws, bs = w.span(metric), b.span(metric)
-    digits = 3  # enough digits to show ranges that separate apart
-    if ws is not None and bs is not None and separation(bs, ws) != "overlapping":
-        digits = max(telling_digits(bs[1], ws[0]), telling_digits(bs[0], ws[1]))
-    text = (f"On {cycle}, {wname} {verb} {abs(change):.1f} % in {label} against {bname}: "
-            f"{_span_text(w, metric, digits)} against {_span_text(b, metric, digits)}")
-    beside = _changes(w, b)
-    text += f" ({beside})" if beside else ""
-    if ws is None or bs is None:
-        return text + f"; {NOT_RUN}, so whether the ranges separate is not known."
-    return text + "; " + {
-        "separated": f"the ranges separate: {bname} is better on {cycle} beyond the "
-                     "plant-tolerance spread.",
-        "reversed": f"the ranges separate the other way: {wname} is better on {cycle} "
-                    "beyond the plant-tolerance spread.",
-        "overlapping": "the ranges overlap: the difference is within the plant-tolerance "
-                       "spread (not resolved)."}[separation(bs, ws)]
-
-
 def statements(designs: dict[str, CrossDesign], cycles: list[str]) -> list[str]:
     """The two closing statements (one line per cycle compared)."""
     sim, robust = designs["simultaneous"], designs["robust"]
@@ -344,6 +296,7 @@ def cross_report(designs: dict[str, CrossDesign], store_path, figure: str | None
              *statements(designs, cycles)]
     if figure:
         lines += ["", f"![J_st and J_en of each design on each cycle]({figure})"]
+    lines += ["", "## Scored over the robust study's cycles", "", *score_section(designs)]
     for cycle in cycles:
         lines += ["", f"## {cycle}", "", *cycle_table(designs, cycle)]
     if not any(d.runs for d in designs.values()):

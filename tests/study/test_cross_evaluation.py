@@ -11,6 +11,7 @@ import hashlib
 import json
 import shutil
 import sqlite3
+import tomllib
 from types import SimpleNamespace
 
 import pytest
@@ -245,6 +246,63 @@ def test_the_statements_carry_the_numbers_of_the_store(evaluated, tmp_path):
         else:
             assert "the ranges overlap" in line
     assert report.index("- On hwfet,") < report.index("- On udds,")  # the home cycle last
+
+
+def hand_score(store, folder, study) -> dict[float, dict[str, float]]:
+    """Tolerance -> the design's score over the robust study's cycles, by hand from the
+    rows read with sqlite3: the mean of J_st, J_sc, J_en over the three equally weighted
+    cycles, J_size its own, J_tot_m4 = sum_i w_i J_i^4 with the manifest's w_i (0.5 each
+    by default)."""
+    table = tomllib.loads((folder / "robust.toml").read_text()).get("objectives", {})
+    w = {n: table.get(f"w_{n[2:]}", 0.5) for n in ("J_st", "J_sc", "J_en", "J_size")}
+    by = {}
+    for cycle, rtol, metrics in rows(store, "SELECT cycle, rtol, metrics FROM "
+                                     "cross_evaluations WHERE of_key = ? AND status = 'ok'",
+                                     (best(store, study)[0],)):
+        by.setdefault(rtol, {})[cycle] = json.loads(metrics)
+    out = {}
+    for rtol, cycles in by.items():
+        if set(cycles) != set(CYCLES):
+            continue
+        j = {n: sum(cycles[c][n] for c in CYCLES) / 3 for n in ("J_st", "J_sc", "J_en")}
+        j["J_size"] = cycles["udds"]["J_size"]
+        j["J_tot_m4"] = sum(w[n] * j[n] ** 4 for n in w)
+        out[rtol] = j
+    return out
+
+
+def test_the_scores_over_the_robust_cycles_equal_a_hand_computation(studies, evaluated,
+                                                                      tmp_path):
+    write_cross_report(evaluated.store, tmp_path)
+    report = (tmp_path / "robust.md").read_text()
+    section = "Scored over the robust study's cycles"
+
+    def fmt(v):
+        return "0" if v == 0 else f"{v:.3g}"
+
+    scores = {}
+    for study, title in zip(STUDIES, ("Optimized plant", "Sequential CCD-MPC",
+                                      "Simultaneous CCD-MPC", "Robust CCD-MPC"), strict=True):
+        scores[study] = hand_score(evaluated.store, studies.folder, study)
+        assert len(scores[study]) == 5  # every tolerance ran on every cycle
+        cells = table_row(report, section, title)[2:]
+        for cell, name in zip(cells, ("J_st", "J_sc", "J_en", "J_size", "J_tot_m4"),
+                              strict=True):
+            values = [s[name] for s in scores[study].values()]
+            assert cell == (f"{fmt(scores[study][1e-5][name])} [{fmt(min(values))}, "
+                            f"{fmt(max(values))}]"), (study, name)
+    (stored,) = rows(evaluated.store, "SELECT J_tot_m4 FROM evaluations WHERE key = ?",
+                     (best(evaluated.store, "robust")[0],))[0]
+    assert scores["robust"][1e-5]["J_tot_m4"] == pytest.approx(stored, rel=1e-9)
+    robust = scores["robust"][1e-5]["J_tot_m4"]
+    for study, title in zip(STUDIES[:3], ("Optimized plant", "Sequential CCD-MPC",
+                                          "Simultaneous CCD-MPC"), strict=True):
+        change = (scores[study][1e-5]["J_tot_m4"] - robust) / abs(robust) * 100
+        (line,) = [x for x in report.splitlines()
+                   if x.startswith("- On udds + hwfet + us06 together, "
+                                   f"{title} (`{study}`) ")]
+        verb = "loses" if change >= 0 else "gains"
+        assert f" {verb} {abs(change):.1f} % in J_tot (m = 4) against the robust" in line
 
 
 def test_the_report_reproduces_exactly_and_only_reads_the_store(evaluated, tmp_path, capsys):
