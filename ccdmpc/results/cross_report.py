@@ -54,7 +54,8 @@ class CrossDesign:
     """One reported design: its ``study`` (name; ``exists``: in the store), its stored
     best ``row`` (None: no successful evaluation), whether the study is ``finished``, per
     cycle its runs (None: none stored at the study's tolerance), the text of the study's
-    manifest, and the outer weights ``w_i`` of Eq. (4) it ran with (by objective name)."""
+    manifest, the outer weights ``w_i`` of Eq. (4) it ran with (by objective name), and
+    the lowest value of its minimized objective stored by the end of each generation."""
 
     role: str
     study: str
@@ -64,6 +65,7 @@ class CrossDesign:
     runs: dict[str, DesignRuns | None]
     manifest_text: str = ""
     weights: dict[str, float] = field(default_factory=dict)
+    best_by_generation: dict[int, float] = field(default_factory=dict)
 
     @property
     def title(self) -> str:
@@ -112,7 +114,9 @@ def read_cross(store_path, names: dict | None = None) -> dict[str, CrossDesign]:
                 role, study.name, study.exists, best,
                 study.exists and study.record["status"] == "finished",
                 _by_cycle(best, rows) if best else {},
-                study.record["manifest_text"] if study.exists else "", dict(study.weights))
+                study.record["manifest_text"] if study.exists else "", dict(study.weights),
+                {int(g["generation"]): float(g["best_value"]) for g in study.generations
+                 if g["best_value"] is not None})
     return out
 
 

@@ -72,6 +72,27 @@ def stored_total(design) -> float | None:
     return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
 
 
+def convergence_lines(design) -> list[str]:
+    """How the study's lowest J_tot (m = 4) fell: its value by every fifth generation and
+    the last, and the last generation's change in % (none before two generations)."""
+    stored = design.best_by_generation
+    if len(stored) < 2:
+        return []
+    lowest, running = {}, math.inf
+    for generation in sorted(stored):
+        running = min(running, stored[generation])
+        lowest[generation] = running
+    last = max(lowest)
+    marks = sorted({g for g in lowest if g % 5 == 0} | {last})
+    text = (f"- Study `{design.study}`'s lowest J_tot (m = 4) by generation "
+            f"{', '.join(map(str, marks))}: {', '.join(number_cell(lowest[g]) for g in marks)}")
+    before = lowest.get(last - 1)
+    if before:
+        text += (f"; generation {last}, the last stored, changed it by "
+                 f"{(lowest[last] - before) / abs(before) * 100:+.1f} %")
+    return [text + "."]
+
+
 def score_section(designs: dict) -> list[str]:
     """The section's lines: a table of every design's score over the robust study's
     cycles (``designs``: :class:`ccdmpc.results.cross_report.CrossDesign` by role), the
@@ -107,6 +128,7 @@ def score_section(designs: dict) -> list[str]:
                      f"is {number_cell(mine, 6)}; its study stored "
                      f"{number_cell(stored, 6)} for it (relative difference "
                      f"{abs(mine - stored) / abs(stored):.1e}).")
+    lines += convergence_lines(robust)
     label = f"{' + '.join(weights)} together"
     for role, d in designs.items():
         if role == "robust":

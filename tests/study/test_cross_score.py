@@ -1,0 +1,34 @@
+"""The cross-evaluation report's score section on designs built by hand (no store): the
+cycle weights read from a manifest's text and the robust study's convergence line."""
+
+from ccdmpc.results.cross_report import CrossDesign
+from ccdmpc.results.cross_score import convergence_lines, cycle_weights, score_section
+
+ROBUST_TEXT = '[run]\nproblem = "hev"\ncycles = { udds = 2.0, "data/my.csv" = 0.5 }\n'
+
+
+def robust(best_by_generation, text=ROBUST_TEXT):
+    return CrossDesign("robust", "robust", True, {"J_tot_m4": 3.0, "design": {}}, True, {},
+                       text, {}, best_by_generation)
+
+
+def test_cycle_weights_are_read_in_the_manifests_order_with_csv_stems():
+    assert list(cycle_weights(ROBUST_TEXT).items()) == [("udds", 2.0), ("my", 0.5)]
+    assert cycle_weights('[run]\ncycle = "udds"\n') == {}
+    assert cycle_weights("[run\n") == {}
+
+
+def test_the_convergence_line_states_the_running_lowest_by_fifth_generation():
+    # stored best values per generation; generation 6 stored a worse one than 5
+    stored = {1: 80.0, 2: 40.0, 3: 20.0, 4: 10.0, 5: 8.0, 6: 9.0, 7: 6.0}
+    (line,) = convergence_lines(robust(stored))
+    # running lowest: 5 -> 8, 7 -> 6; generation 7 against 6's running lowest 8: -25 %
+    assert line == ("- Study `robust`'s lowest J_tot (m = 4) by generation 5, 7: 8, 6; "
+                    "generation 7, the last stored, changed it by -25.0 %.")
+    assert convergence_lines(robust({1: 5.0})) == []
+
+
+def test_a_single_cycle_robust_study_is_not_scored():
+    design = robust({}, text='[run]\ncycle = "udds"\n')
+    lines = score_section({"robust": design})
+    assert lines == ["Not computed: study `robust` does not run over several cycles."]
