@@ -134,8 +134,10 @@ def score_section(designs: dict) -> list[str]:
         if role == "robust":
             continue
         if scores[role] is None or own is None:
-            lines.append(f"- {d.title} (`{d.study}`): not scored (a run on one of "
-                         f"{names} is missing or failed).")
+            whose = d.title if scores[role] is None else "the robust design"
+            lines.append(f"- {d.title} (`{d.study}`) against the robust design: not "
+                         f"compared ({whose}'s run on one of {names} is missing or "
+                         "failed).")
             continue
         lines.append("- " + comparison(label, (f"{d.title} (`{d.study}`)", scores[role]),
                                     (f"the robust design (`{robust.study}`)", own),
