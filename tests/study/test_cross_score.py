@@ -32,3 +32,13 @@ def test_a_single_cycle_robust_study_is_not_scored():
     design = robust({}, text='[run]\ncycle = "udds"\n')
     lines = score_section({"robust": design})
     assert lines == ["Not computed: study `robust` does not run over several cycles."]
+
+
+def test_a_robust_design_without_its_runs_is_not_compared_and_says_so():
+    plant = CrossDesign("plant_only", "plant_only", True, None, True, {})
+    lines = score_section({"plant_only": plant, "robust": robust({})})
+    assert "| Robust CCD-MPC | `robust` | " + " | ".join(["not run on every cycle"] * 5) \
+        + " |" in lines
+    assert lines[-1] == ("- Optimized plant (`plant_only`) against the robust design: not "
+                         "compared (Optimized plant's run on one of udds, my is missing or "
+                         "failed).")
