@@ -13,14 +13,13 @@ design's own. All objectives are dimensionless (scaled as in Eqs. 5-8).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 
 from ccdmpc.objectives import MINIMIZED_TOTAL, ObjectiveSettings
 from ccdmpc.results.cells import number_cell
 from ccdmpc.results.cross_compare import comparison
 from ccdmpc.results.spread import DesignRuns, spread_cell
-from ccdmpc.study.cross_evaluation import cycle_name
+from ccdmpc.study.cross_evaluation import manifest_cycle_weights
 from ccdmpc.study.cycle_set import aggregate_metrics
 
 #: The score's figures: (metric key, column title).
@@ -28,22 +27,10 @@ SCORED = (("J_st", "J_st"), ("J_sc", "J_sc"), ("J_en", "J_en"), ("J_size", "J_si
           (MINIMIZED_TOTAL, "J_tot (m = 4)"))
 
 
-def cycle_weights(manifest_text: str) -> dict[str, float]:
-    """``{cycle name: w_c}`` of a manifest's ``[run] cycles``, in its order (empty for a
-    single-cycle manifest or one that cannot be read)."""
-    try:
-        cycles = tomllib.loads(manifest_text).get("run", {}).get("cycles")
-    except tomllib.TOMLDecodeError:
-        return {}
-    if not isinstance(cycles, dict):
-        return {}
-    return {cycle_name(str(k)): float(v) for k, v in cycles.items()}
-
-
 def _aggregate(rows: list[dict], weights: Mapping[str, float],
                settings: ObjectiveSettings) -> dict:
-    return aggregate_metrics({c: r["metrics"] for c, r in zip(weights, rows, strict=True)}, weights,
-                             settings)
+    per_cycle = {c: r["metrics"] for c, r in zip(weights, rows, strict=True)}
+    return aggregate_metrics(per_cycle, weights, settings)
 
 
 def scored_runs(runs: Mapping[str, DesignRuns | None], weights: Mapping[str, float],
@@ -99,7 +86,7 @@ def score_section(designs: dict) -> list[str]:
     check of the robust design's score against its stored evaluation, and per other
     design its J_tot (m = 4) against the robust design's."""
     robust = designs["robust"]
-    weights = cycle_weights(robust.manifest_text)
+    weights = manifest_cycle_weights(robust.manifest_text)
     if robust.row is None or not weights:
         why = ("does not run over several cycles" if robust.row is not None else
                "has no successful evaluation" if robust.exists else "is not in the store")

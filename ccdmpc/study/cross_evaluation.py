@@ -123,15 +123,30 @@ def cycle_name(value: str) -> str:
     return Path(value).stem if value.endswith(".csv") or "/" in value else value
 
 
+def _run_table(text: str) -> dict | None:
+    try:
+        return tomllib.loads(text).get("run", {})
+    except tomllib.TOMLDecodeError:
+        return None
+
+
+def manifest_cycle_weights(text: str) -> dict[str, float]:
+    """``{cycle name: w_c}`` of a study manifest's ``[run] cycles``, in its order (empty
+    for a single-cycle manifest or one that cannot be read)."""
+    run = _run_table(text)
+    if run is None or not isinstance(run.get("cycles"), dict):
+        return {}
+    return {cycle_name(str(k)): float(v) for k, v in run["cycles"].items()}
+
+
 def manifest_cycles(text: str) -> tuple[str, ...]:
     """The names of the cycle or cycles of a study manifest's text, in order (empty when
     it cannot be read)."""
-    try:
-        run = tomllib.loads(text).get("run", {})
-    except tomllib.TOMLDecodeError:
+    run = _run_table(text)
+    if run is None:
         return ()
     if isinstance(run.get("cycles"), dict):
-        return tuple(cycle_name(str(k)) for k in run["cycles"])
+        return tuple(manifest_cycle_weights(text))
     return (cycle_name(str(run.get("cycle", "udds"))),)
 
 

@@ -2,7 +2,8 @@
 cycle weights read from a manifest's text and the robust study's convergence line."""
 
 from ccdmpc.results.cross_report import CrossDesign
-from ccdmpc.results.cross_score import convergence_lines, cycle_weights, score_section
+from ccdmpc.results.cross_score import convergence_lines, score_section
+from ccdmpc.study.cross_evaluation import manifest_cycle_weights, manifest_cycles
 
 ROBUST_TEXT = '[run]\nproblem = "hev"\ncycles = { udds = 2.0, "data/my.csv" = 0.5 }\n'
 
@@ -13,9 +14,11 @@ def robust(best_by_generation, text=ROBUST_TEXT):
 
 
 def test_cycle_weights_are_read_in_the_manifests_order_with_csv_stems():
-    assert list(cycle_weights(ROBUST_TEXT).items()) == [("udds", 2.0), ("my", 0.5)]
-    assert cycle_weights('[run]\ncycle = "udds"\n') == {}
-    assert cycle_weights("[run\n") == {}
+    assert list(manifest_cycle_weights(ROBUST_TEXT).items()) == [("udds", 2.0), ("my", 0.5)]
+    assert manifest_cycles(ROBUST_TEXT) == ("udds", "my")
+    assert manifest_cycle_weights('[run]\ncycle = "udds"\n') == {}
+    assert manifest_cycles('[run]\ncycle = "udds"\n') == ("udds",)
+    assert manifest_cycle_weights("[run\n") == {} and manifest_cycles("[run\n") == ()
 
 
 def test_the_convergence_line_states_the_running_lowest_by_fifth_generation():
